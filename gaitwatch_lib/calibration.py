@@ -46,6 +46,7 @@ from typing import Sequence
 import numpy as np
 import scipy.optimize
 
+from .conventions import STANDARD_GRAVITY_MS2
 from .device_profile import (DeviceProfile, EllipsoidCal, LinearCal, apply_ellipsoid, default_profile,
                              write_profile)
 from .errors import CalibrationError
@@ -1003,6 +1004,17 @@ class EllipsoidFit:
     nfev : int
     success : bool
     message : str
+    b_se : ndarray, shape (3,)
+        Standard error of ``b`` (counts) from the Jacobian at the solution,
+        ``sqrt(diag((J^T J)^-1) * sum(r^2) / (n - p))`` with ``p`` unknowns:
+        how well the points determine the centre (large when the
+        orientations leave out a hemisphere).
+    lever_arm_m : ndarray, shape (3,), or None
+        Fitted position of the sensor relative to the centre of rotation
+        (metres, in the axes of ``S^-1 (v - b)``) when the fit modelled the
+        rigid-body acceleration (``rigid_body``); None otherwise.
+    lever_arm_se_m : ndarray, shape (3,), or None
+        Its standard error, metres.
     """
 
     S: np.ndarray
@@ -1016,6 +1028,9 @@ class EllipsoidFit:
     nfev: int
     success: bool
     message: str
+    b_se: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    lever_arm_m: np.ndarray | None = None
+    lever_arm_se_m: np.ndarray | None = None
 
     def as_cal(self) -> EllipsoidCal:
         """The profile's :class:`~gaitwatch_lib.device_profile.EllipsoidCal`."""
@@ -1105,9 +1120,120 @@ def _sqrt_spd(M) -> np.ndarray:
     return (V * np.sqrt(ev)) @ V.T
 
 
+def skew_matrices(w) -> np.ndarray:
+    """Cross-product matrices: ``skew_matrices(w)[i] @ r == np.cross(w[i], r)``.
+
+    Parameters
+    ----------
+    w : array_like, shape (n, 3)
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+    """
+    w = np.asarray(w, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 3:
+        raise ValueError(f"w: expected shape (n, 3); got {w.shape}")
+    out = np.zeros((w.shape[0], 3, 3))
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    return out
+
+
+#: Sign of the rigid-body acceleration in an accelerometer's reading, by
+#: convention: this project's gravity-positive reading is ``g - acc``, a
+#: specific-force reading (most sensors' data sheets; BROAD) ``acc - g``.
+READING_SIGNS = {"gravity-positive": -1.0, "specific-force": 1.0}
+
+
+def rigid_body_matrices(gyro_rps, fs_hz: float, intervals, *, reading: str = "gravity-positive",
+                        unit_ms2: float = STANDARD_GRAVITY_MS2) -> np.ndarray:
+    """Per-position matrices of the rigid-body acceleration, for a hand-held calibration.
+
+    A unit turned by hand rotates about a centre (the wrist) a lever arm
+    ``r`` away from its accelerometer, which then reads the rigid-body
+    acceleration ``dw/dt x r + w x (w x r)`` besides gravity. Never
+    averaging out (the centripetal part always points at the centre), it
+    shifts an ellipsoid fit's offset along ``r``. This function gives
+    ``K_i`` with ``K_i @ r`` that acceleration, averaged over position
+    ``i``, in the reading's sign and units; :func:`fit_ellipsoid` with
+    ``rigid_body=K`` fits ``r`` beside ``S`` and ``b``.
+
+    Parameters
+    ----------
+    gyro_rps : array_like, shape (n, 3)
+        Angular rate, rad/s, sample for sample with the accelerometer and in
+        the **same right-handed axes** as its calibrated reading
+        ``S^-1 (v - b)`` (e.g. the body axes of
+        :mod:`gaitwatch_lib.conventions`). NaN samples are ignored.
+    fs_hz : float
+        Sampling rate, Hz (for ``dw/dt``, central differences).
+    intervals : sequence of (int, int)
+        The positions' sample ranges ``[start, stop)`` (e.g.
+        ``QuasiStaticPositions.intervals``).
+    reading : {"gravity-positive", "specific-force"}, default "gravity-positive"
+        The accelerometer's sign convention: this project's gravity-positive
+        reading ``g - acc`` (an axis pointing down reads +1 g), or the
+        specific force ``acc - g`` (an axis pointing up reads +1 g).
+    unit_ms2 : float, default 9.80665
+        m/s^2 per unit of the reference magnitude of the fit (9.80665 when
+        ``radius`` is in g; 1 when it is in m/s^2).
+
+    Returns
+    -------
+    ndarray, shape (len(intervals), 3, 3)
+        ``K_i``, reference units per metre of lever arm.
+
+    Notes
+    -----
+    With :math:`[w]_\\times` the cross-product matrix,
+
+    .. math:: K_i = \\frac{s}{u} \\operatorname{mean}_{t \\in i}
+              \\left([w_t]_\\times^2 + [\\dot w_t]_\\times\\right)
+
+    with ``s`` = -1 (gravity-positive) or +1 (specific force) and ``u`` =
+    ``unit_ms2``. The centre's own acceleration is not modelled: a hand's
+    translation is noise that averages over many positions.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.calibration import rigid_body_matrices
+    >>> w = np.tile([0.0, 0.0, 2.0], (50, 1))        # 2 rad/s about z
+    >>> K = rigid_body_matrices(w, 100.0, [(0, 50)], reading="specific-force", unit_ms2=1.0)
+    >>> print(K[0] @ [0.1, 0.0, 0.0])                 # centripetal, towards the centre
+    [-0.4  0.   0. ]
+    """
+    w = np.asarray(gyro_rps, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 3:
+        raise ValueError(f"gyro_rps: expected shape (n, 3) in rad/s; got {w.shape}")
+    if not fs_hz > 0:
+        raise ValueError(f"fs_hz={fs_hz!r}: must be > 0")
+    if reading not in READING_SIGNS:
+        raise ValueError(f"reading={reading!r}: expected one of {sorted(READING_SIGNS)}")
+    if not unit_ms2 > 0:
+        raise ValueError(f"unit_ms2={unit_ms2!r}: must be > 0 (m/s^2 per unit of the reference magnitude)")
+    if w.shape[0] >= 2:
+        dw = np.gradient(w, 1.0 / fs_hz, axis=0)
+    else:
+        dw = np.zeros_like(w)
+    W = skew_matrices(w)
+    per_sample = W @ W + skew_matrices(dw)
+    out = np.empty((len(intervals), 3, 3))
+    for k, (a, b) in enumerate(intervals):
+        if not 0 <= a < b <= w.shape[0]:
+            raise ValueError(f"intervals[{k}] = {(a, b)}: outside the {w.shape[0]} gyro samples")
+        seg = per_sample[a:b]
+        ok = np.all(np.isfinite(seg), axis=(1, 2))
+        if not ok.any():
+            raise ValueError(f"intervals[{k}] = {(a, b)}: no finite gyro sample")
+        out[k] = seg[ok].mean(axis=0)
+    return out * (READING_SIGNS[reading] / unit_ms2)
+
+
 def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
                   min_points: int = ELLIPSOID_N_PARAMS, what: str = "points",
-                  max_axis_ratio: float = 4.0) -> EllipsoidFit:
+                  max_axis_ratio: float = 4.0, rigid_body=None) -> EllipsoidFit:
     """Nine-parameter ellipsoid fit after Camps et al. (manual eq. 3.2-3.6).
 
     Parameters
@@ -1128,6 +1254,12 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
     max_axis_ratio : float, default 4
         Largest accepted ratio of the longest to the shortest semi-axis; a
         larger one means the points did not determine the ellipsoid.
+    rigid_body : array_like, shape (n, 3, 3), optional
+        Per-point matrices ``K_i`` of the rigid-body acceleration (reference
+        units per metre, :func:`rigid_body_matrices`) of a unit turned by
+        hand: the model becomes ``S^-1 (v - b) - K_i r = m`` and the lever
+        arm ``r`` (3 more unknowns, metres) is fitted too
+        (``EllipsoidFit.lever_arm_m``).
 
     Returns
     -------
@@ -1156,7 +1288,9 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
     (same zero set, ``e \\approx -2 |m|^2 r`` near the solution), minimised
     by Levenberg-Marquardt (:func:`scipy.optimize.least_squares`,
     ``method="lm"``). The initial ``S0 = |m| M^{-1/2}`` and ``b0 = c`` come
-    from the algebraic fit ``(v - c)^T M (v - c) = 1``.
+    from the algebraic fit ``(v - c)^T M (v - c) = 1``. With ``rigid_body``
+    the norm is taken of ``S^{-1}(v_i - b) - K_i r`` (starting from
+    ``r = 0``).
 
     Examples
     --------
@@ -1173,13 +1307,23 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
     v = np.asarray(points, dtype=float)
     if v.ndim != 2 or v.shape[1] != 3:
         raise ValueError(f"points: expected shape (n, 3); got {v.shape}")
-    v = v[np.all(np.isfinite(v), axis=1)]
+    finite = np.all(np.isfinite(v), axis=1)
+    K = None
+    if rigid_body is not None:
+        K = np.asarray(rigid_body, dtype=float)
+        if K.shape != (v.shape[0], 3, 3):
+            raise ValueError(f"rigid_body: shape {K.shape}; expected ({v.shape[0]}, 3, 3), one matrix per point")
+        finite &= np.all(np.isfinite(K), axis=(1, 2))
+        K = K[finite]
+    v = v[finite]
     if not radius > 0 or not math.isfinite(radius):
         raise ValueError(f"radius={radius!r}: must be a positive reference magnitude (1 g, or the local field)")
     n = v.shape[0]
+    n_params = ELLIPSOID_N_PARAMS + (3 if K is not None else 0)
+    min_points = max(int(min_points), n_params)
     if n < min_points:
         raise CalibrationError(
-            f"found {n} {what}; the {ELLIPSOID_N_PARAMS}-parameter ellipsoid fit needs at least {min_points} "
+            f"found {n} {what}; the {n_params}-parameter ellipsoid fit needs at least {min_points} "
             "(put the unit in more, different orientations)")
     if initial is None:
         try:
@@ -1201,26 +1345,32 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
     if w is not None and w.shape[0] != np.asarray(points).shape[0]:
         raise ValueError(f"weights: {w.shape[0]} values for {np.asarray(points).shape[0]} points")
     if w is not None:
-        w = w[np.all(np.isfinite(np.asarray(points, float)), axis=1)]
+        w = w[finite]
 
-    # scale the unknowns: S relative to S0's size, b in units of the mean scale
+    # scale the unknowns: S relative to S0's size, b in units of the mean scale,
+    # the lever arm in metres relative to the reference magnitude
     s_ref = float(np.mean(np.diag(S0)))
 
     def unpack(q):
-        return _sym(q[:6] * s_ref), q[6:] * s_ref
+        return _sym(q[:6] * s_ref), q[6:9] * s_ref, (q[9:12] * radius if K is not None else None)
+
+    def calibrated(S, b, r):
+        m = np.linalg.solve(S, (v - b).T).T
+        return m - np.einsum("nij,j->ni", K, r) if r is not None else m
 
     def resid(q):
-        S, b = unpack(q)
         try:
-            m = np.linalg.solve(S, (v - b).T).T
+            m = calibrated(*unpack(q))
         except np.linalg.LinAlgError:
             return np.full(n, 1e6)
         r = np.linalg.norm(m, axis=1) / radius - 1.0
         return r * w if w is not None else r
 
     q0 = np.r_[S0[0, 0], S0[1, 1], S0[2, 2], S0[0, 1], S0[0, 2], S0[1, 2], b0] / s_ref
+    if K is not None:
+        q0 = np.r_[q0, 0.0, 0.0, 0.0]
     sol = scipy.optimize.least_squares(resid, q0, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12)
-    S, b = unpack(sol.x)
+    S, b, lever = unpack(sol.x)
     if not sol.success or not np.all(np.isfinite(sol.x)) or not np.all(np.linalg.eigvalsh(S) > 0):
         raise CalibrationError(f"the ellipsoid fit did not converge on the {n} {what}: {sol.message}")
     ev = np.linalg.eigvalsh(S)
@@ -1234,10 +1384,23 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
             f"the ellipsoid fit on the {n} {what} puts the centre {np.round(b, 3).tolist()} outside the "
             f"points' range {np.round(lo, 3).tolist()} .. {np.round(hi, 3).tolist()}: the points cover "
             "only a cap of the sphere; turn the unit through more orientations")
-    r = (np.linalg.norm(np.linalg.solve(S, (v - b).T).T, axis=1) - radius)
+    r = np.linalg.norm(calibrated(S, b, lever), axis=1) - radius
+    se = _standard_errors(sol.jac, sol.fun, n_params)
     return EllipsoidFit(S=S, b=b, radius=float(radius), S0=S0, b0=b0,
                         residual_rms=float(np.sqrt(np.mean(r ** 2))), residual_max=float(np.max(np.abs(r))),
-                        n_points=n, nfev=int(sol.nfev), success=bool(sol.success), message=str(sol.message))
+                        n_points=n, nfev=int(sol.nfev), success=bool(sol.success), message=str(sol.message),
+                        b_se=se[6:9] * s_ref, lever_arm_m=lever,
+                        lever_arm_se_m=se[9:12] * radius if K is not None else None)
+
+
+def _standard_errors(jac, resid, n_params: int) -> np.ndarray:
+    """Standard errors of least-squares unknowns, ``sqrt(diag((J^T J)^+) s^2)``, ``s^2 = |r|^2 / (n - p)``."""
+    n = resid.shape[0]
+    if n <= n_params:
+        return np.full(n_params, np.nan)
+    s2 = float(resid @ resid) / (n - n_params)
+    cov = np.linalg.pinv(jac.T @ jac)
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1318,7 +1481,10 @@ class EllipsoidCalibration:
              "residual_before": self.residual_before, "residual_after": self.residual_after,
              "residual_before_pct": self.residual_before_pct, "residual_after_pct": self.residual_after_pct,
              "max_residual_after_pct": self.max_residual_after_pct,
-             "n_saturated": self.n_saturated, "nfev": self.fit.nfev, "flags": list(self.flags)}
+             "n_saturated": self.n_saturated, "nfev": self.fit.nfev, "flags": list(self.flags),
+             "b_se": self.fit.b_se.tolist(),
+             "lever_arm_m": None if self.fit.lever_arm_m is None else self.fit.lever_arm_m.tolist(),
+             "lever_arm_se_m": None if self.fit.lever_arm_se_m is None else self.fit.lever_arm_se_m.tolist()}
         return d
 
 
@@ -1335,7 +1501,9 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
                                   statistic: str = "mean", mode_resolution: float | None = None,
                                   position_ranges: Sequence[tuple[int, int]] | None = None,
                                   saturated=None, channels: tuple[int, ...] = (),
-                                  min_positions: int = ELLIPSOID_N_PARAMS) -> EllipsoidCalibration:
+                                  min_positions: int = ELLIPSOID_N_PARAMS, gyro_rps=None,
+                                  reading: str = "gravity-positive",
+                                  unit_ms2: float = STANDARD_GRAVITY_MS2) -> EllipsoidCalibration:
     """Ellipsoid calibration of a triaxial accelerometer on its quasi-static positions.
 
     Parameters
@@ -1371,7 +1539,19 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
     channels : tuple of int
         For the record.
     min_positions : int, default 9
-        Fewest positions accepted.
+        Fewest positions accepted (at least 12 with ``gyro_rps``).
+    gyro_rps : array_like, shape (n, 3), optional
+        Angular rate (rad/s) sample for sample, in the same right-handed
+        axes as the calibrated reading: for a unit turned **by hand**, whose
+        positions are never still. The fit then models the rigid-body
+        acceleration about the hand's centre of rotation and fits its lever
+        arm (:func:`rigid_body_matrices`; ``fit.lever_arm_m``). Leave it out
+        for positions on a table.
+    reading : {"gravity-positive", "specific-force"}, default "gravity-positive"
+        Sign convention of the reading, with ``gyro_rps`` (see
+        :func:`rigid_body_matrices`).
+    unit_ms2 : float, default 9.80665
+        m/s^2 per unit of ``radius``, with ``gyro_rps``.
 
     Returns
     -------
@@ -1403,7 +1583,13 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
         pos = detect_quasi_static(v, fs_hz, tolerance=tol, min_duration_s=min_duration_s,
                                   min_separation=min_separation, valid=~sat, mode_resolution=mode_resolution)
     pts = pos.values(statistic)
-    fit = fit_ellipsoid(pts, radius, min_points=min_positions,
+    K = None
+    if gyro_rps is not None:
+        gyro = np.asarray(gyro_rps, dtype=float)
+        if gyro.shape != v.shape:
+            raise ValueError(f"gyro_rps: shape {gyro.shape}; expected {v.shape}, sample for sample with counts")
+        K = rigid_body_matrices(gyro, fs_hz, pos.intervals, reading=reading, unit_ms2=unit_ms2)
+    fit = fit_ellipsoid(pts, radius, min_points=min_positions, rigid_body=K,
                         what=f"distinct quasi-static positions ({pos.n_candidates} intervals before the "
                              "distinctness filter)")
     if pos.n_positions < 2 * ELLIPSOID_N_PARAMS:
@@ -1794,79 +1980,187 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     return rows
 
 
-#: Detector settings for BROAD's calibrated float data (m/s^2): the trial turns
-#: continuously (median 30 deg/s, no pauses), so positions are short (0.05 s)
-#: and the tolerance wide (1 m/s^2). Over a grid of settings (tolerance
-#: 0.5-1.5 m/s^2, 0.035-0.1 s) the radius stays within 0.3-0.9 % of 9.81 and
-#: the largest offset between 0.05 and 0.5 m/s^2: the positions of a hand-held
-#: unit that never rests carry tens of cm/s^2 of linear and centripetal
-#: acceleration (their |a| scatters by 5 % RMS), which limits the offsets to
-#: about 0.07 m/s^2 here, not the 0.05 the issue hoped for.
+#: Detector settings for BROAD's calibrated float data (m/s^2). The trial is
+#: turned by hand continuously (median 72 deg/s while moving, no pauses), so
+#: its positions are short: the lab's tolerance, 30 counts at the manual's
+#: trunk scale (about 261 counts per g, eq. 3.7), is 0.115 g = 1.13 m/s^2,
+#: and positions last at least 0.035 s (10 samples at 285.7 Hz).
 #:
-#: The file's gyroscope (``imu_gyr``) was tried as a stillness criterion and
-#: did not help, so :func:`evaluate_real_broad` does not use it: the trial
-#: rests only before (40 s) and after (34 s) its movement, both times lying
-#: z-up (|a| 9.822 and 9.818 m/s^2), so positions with the rate below 3, 5,
-#: 10 or 20 deg/s are 1-7 distinct orientations (too few for 9 parameters)
-#: or fits that do not converge; rate weights ``1 / (1 + (w / w0)^2)``
-#: (w0 = 10-40 deg/s) raise the largest offset to 0.15-0.65 m/s^2 (the slow
-#: moments cover few orientations); weights by the angular acceleration
-#: ``1 / (1 + (|dw/dt| / a0)^2)`` (a0 = 0.5-2 rad/s^2) give 0.058-0.087.
-#: The hand turns the unit about a point about 10 cm away, so the positions
-#: carry the rigid-body acceleration ``w x (w x r) + dw/dt x r``: against
-#: the file's optical reference (orientation and position; a linear
-#: regression of the 5-Hz low-passed accelerometer on the reference specific
-#: force) the offsets are about (0.007, -0.008, -0.023) m/s^2, the lever arm
-#: 9.6 cm along x, and that term explains 59 % of the linear acceleration's
-#: variance. Fitting ``r`` as 3 more unknowns beside the 9 (no reference
-#: used) finds r mostly 8-15 cm along x (1-24 cm over the settings), but the
-#: largest offset then ranges over 0.03-0.49 m/s^2 with the low-pass
-#: (1-10 Hz) and detector settings (0.047 on every 5-Hz sample): the
-#: pivot itself moves (the other 41 %), and ``b_x`` and ``r_x`` trade off, so
-#: this trial does not determine the offsets to 0.05 m/s^2 robustly.
-#: The BROAD translation trial (10) turns too little for a 9-parameter fit.
-BROAD_TOLERANCE_MS2 = 1.0
-BROAD_MIN_DURATION_S = 0.05
+#: The hand turns the unit about a centre about 9 cm away along its x axis,
+#: so every position carries the rigid-body acceleration
+#: ``dw/dt x r + w x (w x r)``, whose centripetal part always points at the
+#: centre and shifts the fitted offset along x (-0.06 ... -0.16 m/s^2 over
+#: the settings of :func:`broad_sensitivity`). With the file's gyroscope
+#: the fit models it and fits the lever arm ``r`` (:func:`rigid_body_matrices`):
+#: it finds 8-11 cm along x, nearly halves the residual, brings the radius
+#: to within 0.1 % of 9.81 and leaves offsets of a few cm/s^2. The x offset stays the least determined
+#: (standard error about 0.04 m/s^2): the hand never turned the unit's -x
+#: axis up, so the fit sees that side of the sphere only near its equator.
+BROAD_TOLERANCE_MS2 = 1.13
+BROAD_MIN_DURATION_S = 0.035
+
+
+def _read_broad_imu(path) -> tuple[np.ndarray, np.ndarray, float]:
+    import h5py
+
+    with h5py.File(path, "r") as h:
+        for key in ("imu_acc", "imu_gyr"):
+            if key not in h:
+                raise KeyError(f"{path}: no dataset {key!r}; not a BROAD trial")
+        acc = np.asarray(h["imu_acc"], dtype=float)
+        gyr = np.asarray(h["imu_gyr"], dtype=float)
+        fs = float(h.attrs["sampling_rate"])
+    return acc, gyr, fs
+
+
+def broad_accelerometer_calibration(acc_ms2, gyro_rps, fs_hz: float, *,
+                                    tolerance_ms2: float = BROAD_TOLERANCE_MS2,
+                                    min_duration_s: float = BROAD_MIN_DURATION_S,
+                                    lever_arm: bool = True) -> EllipsoidCalibration:
+    """Quasi-static detector and ellipsoid fit on a hand-held unit's accelerometer in m/s^2.
+
+    Parameters
+    ----------
+    acc_ms2 : array_like, shape (n, 3)
+        Specific force, m/s^2 (BROAD's ``imu_acc``).
+    gyro_rps : array_like, shape (n, 3)
+        Angular rate, rad/s, same axes (BROAD's ``imu_gyr``).
+    fs_hz : float
+        Sampling rate, Hz.
+    tolerance_ms2 : float, default 1.13
+        Detector tolerance, m/s^2.
+    min_duration_s : float, default 0.035
+        Shortest position, seconds.
+    lever_arm : bool, default True
+        Model the rigid-body acceleration of the hand's rotation (fits the
+        lever arm); False fits the 9 parameters alone.
+
+    Returns
+    -------
+    EllipsoidCalibration
+        Reference radius 1 (g): ``S`` in m/s^2 per g, so its cube-root
+        determinant is the sphere's radius in m/s^2.
+    """
+    acc = np.asarray(acc_ms2, dtype=float)
+    return calibrate_trunk_accelerometer(acc, fs_hz, radius=1.0, tolerance=tolerance_ms2,
+                                         min_duration_s=min_duration_s,
+                                         saturated=~np.all(np.isfinite(acc), axis=1),
+                                         gyro_rps=gyro_rps if lever_arm else None, reading="specific-force",
+                                         unit_ms2=STANDARD_GRAVITY_MS2)
 
 
 def evaluate_real_broad(path, *, tolerance_ms2: float = BROAD_TOLERANCE_MS2,
-                        min_duration_s: float = BROAD_MIN_DURATION_S,
+                        min_duration_s: float = BROAD_MIN_DURATION_S, lever_arm: bool = True,
                         gravity_ms2: float = 9.81) -> tuple[list[RecoveryRow], EllipsoidCalibration]:
     """Quasi-static detector and ellipsoid fit on a real, already calibrated accelerometer (BROAD).
 
     Parameters
     ----------
     path : str or Path
-        A BROAD trial (HDF5: ``imu_acc`` (N, 3) m/s^2, attribute ``sampling_rate``).
-    tolerance_ms2 : float, default 1.0
+        A BROAD trial (HDF5: ``imu_acc`` (N, 3) m/s^2, ``imu_gyr`` (N, 3)
+        rad/s, attribute ``sampling_rate``).
+    tolerance_ms2 : float, default 1.13
         Detector tolerance, m/s^2.
-    min_duration_s : float, default 0.05
+    min_duration_s : float, default 0.035
         Shortest position, seconds.
+    lever_arm : bool, default True
+        See :func:`broad_accelerometer_calibration`.
     gravity_ms2 : float, default 9.81
         Local gravity the fitted radius is compared with.
 
     Returns
     -------
     rows : list of RecoveryRow
-        Radius (within 0.5 % of ``gravity_ms2``) and offsets (under 0.05 m/s^2).
+        Radius (within 0.5 % of ``gravity_ms2``; the note gives the fitted
+        lever arm) and offsets (under 0.05 m/s^2, the unit being calibrated
+        already) with their standard errors.
     calibration : EllipsoidCalibration
-        Fitted with reference radius 1, so ``S`` is in m/s^2 per unit field
-        and its cube-root determinant is the sphere's radius.
     """
-    import h5py
-
-    with h5py.File(path, "r") as h:
-        acc = np.asarray(h["imu_acc"], dtype=float)
-        fs = float(h.attrs["sampling_rate"])
-    c = calibrate_trunk_accelerometer(acc, fs, radius=1.0, tolerance=tolerance_ms2, min_duration_s=min_duration_s,
-                                      saturated=~np.all(np.isfinite(acc), axis=1))
+    acc, gyr, fs = _read_broad_imu(path)
+    c = broad_accelerometer_calibration(acc, gyr, fs, tolerance_ms2=tolerance_ms2,
+                                        min_duration_s=min_duration_s, lever_arm=lever_arm)
     r = float(np.cbrt(np.linalg.det(c.S)))
     ev = np.linalg.eigvalsh(c.S)
+    note = f"{c.n_positions} positions; semi-axes {np.round(ev, 3).tolist()}"
+    if c.fit.lever_arm_m is not None:
+        note += (f"; lever arm {np.round(100 * c.fit.lever_arm_m, 1).tolist()} "
+                 f"+- {np.round(100 * c.fit.lever_arm_se_m, 1).tolist()} cm")
     rows = [RecoveryRow("BROAD accelerometer sphere radius (m/s^2)", r, gravity_ms2, 100 * (r / gravity_ms2 - 1),
-                        0.5, "%", f"{c.n_positions} positions; semi-axes {np.round(ev, 3).tolist()}")]
+                        0.5, "%", note)]
     for i, ax in enumerate("xyz"):
-        rows.append(RecoveryRow(f"BROAD accelerometer offset {ax} (m/s^2)", c.b[i], 0.0, c.b[i], 0.05, "m/s^2"))
+        rows.append(RecoveryRow(f"BROAD accelerometer offset {ax} (m/s^2)", c.b[i], 0.0, c.b[i], 0.05, "m/s^2",
+                                f"standard error {c.fit.b_se[i]:.3f}"))
     return rows, c
+
+
+def broad_sensitivity(path, *, tolerances_ms2=(0.7, 1.0, 1.13, 1.5),
+                      durations_s=(0.025, 0.035, 0.05, 0.07, 0.1)) -> list[dict]:
+    """The BROAD offsets over a grid of detector settings, with and without the lever arm.
+
+    Parameters
+    ----------
+    path : str or Path
+        A BROAD trial.
+    tolerances_ms2, durations_s : sequence of float
+        Detector tolerances (m/s^2) and shortest positions (s).
+
+    Returns
+    -------
+    list of dict
+        One per setting and model: ``tolerance_ms2``, ``min_duration_s``,
+        ``lever_arm`` (bool), ``n_positions``, ``radius_ms2``, ``b`` (3),
+        ``b_se`` (3), ``max_abs_offset_ms2`` and ``error`` (the message when
+        the fit failed, else None).
+    """
+    acc, gyr, fs = _read_broad_imu(path)
+    out = []
+    for tol in tolerances_ms2:
+        for dur in durations_s:
+            for lever in (False, True):
+                row = {"tolerance_ms2": float(tol), "min_duration_s": float(dur), "lever_arm": lever,
+                       "n_positions": 0, "radius_ms2": float("nan"), "b": [float("nan")] * 3,
+                       "b_se": [float("nan")] * 3, "max_abs_offset_ms2": float("nan"), "error": None}
+                try:
+                    c = broad_accelerometer_calibration(acc, gyr, fs, tolerance_ms2=tol, min_duration_s=dur,
+                                                        lever_arm=lever)
+                except CalibrationError as e:
+                    row["error"] = str(e)
+                else:
+                    row.update(n_positions=c.n_positions, radius_ms2=float(np.cbrt(np.linalg.det(c.S))),
+                               b=c.b.tolist(), b_se=c.fit.b_se.tolist(),
+                               max_abs_offset_ms2=float(np.max(np.abs(c.b))))
+                out.append(row)
+    return out
+
+
+def format_sensitivity(rows: Sequence[dict]) -> str:
+    """:func:`broad_sensitivity` as a table, the 9-parameter fit beside the one with the lever arm."""
+    lines = [f"{'tol m/s2':>8} {'min s':>6} | {'9 parameters: n':>15} {'radius':>7} {'b_x':>7} {'b_y':>7} "
+             f"{'b_z':>7} {'max':>6} | {'+ lever arm: n':>14} {'radius':>7} {'b_x':>7} {'b_y':>7} {'b_z':>7} "
+             f"{'max':>6} {'se_x':>5}"]
+    counts = {False: [0, 0], True: [0, 0]}
+    by = {}
+    for r in rows:
+        by.setdefault((r["tolerance_ms2"], r["min_duration_s"]), {})[r["lever_arm"]] = r
+    for (tol, dur), pair in by.items():
+        cells = []
+        for lever in (False, True):
+            r = pair.get(lever)
+            if r is None or r["error"] is not None:
+                cells.append(f"{'fit failed':>{53 if not lever else 52}}")
+                continue
+            counts[lever][1] += 1
+            counts[lever][0] += r["max_abs_offset_ms2"] < 0.05
+            b = r["b"]
+            cell = (f"{r['n_positions']:>{15 if not lever else 14}d} {r['radius_ms2']:7.3f} {b[0]:+7.3f} "
+                    f"{b[1]:+7.3f} {b[2]:+7.3f} {r['max_abs_offset_ms2']:6.3f}")
+            if lever:
+                cell += f" {r['b_se'][0]:5.3f}"
+            cells.append(cell)
+        lines.append(f"{tol:8.3g} {dur:6.3f} | " + " | ".join(cells))
+    lines.append(f"largest offset under 0.05 m/s^2: 9 parameters {counts[False][0]} of {counts[False][1]} "
+                 f"settings, with the lever arm {counts[True][0]} of {counts[True][1]}")
+    return "\n".join(lines)
 
 
 def format_rows(rows: Sequence[RecoveryRow]) -> str:
@@ -1887,10 +2181,14 @@ def main(argv=None) -> int:
 
     Options: ``--study STUDY.toml`` (its seed; default the default study),
     ``--seed N`` (overrides), ``--noise-scale X`` (default the study's, 1),
-    ``--real`` (also the BROAD real-data line; needs ``../shared``).
-    Exit status 0 when every row is within tolerance, 1 otherwise.
+    ``--no-real`` (skip the BROAD real-data lines, which need ``../shared``),
+    ``--broad-sensitivity`` (only the BROAD offsets over a grid of detector
+    settings, with and without the lever arm: :func:`broad_sensitivity`).
+    Exit status 0 when every counted row (simulated and BROAD with the lever
+    arm) is within tolerance, 1 otherwise.
     """
     import argparse
+    import sys
 
     from .paths import default_study_manifest, shared_dir
 
@@ -1900,7 +2198,18 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, help="simulation seed (default: the study's)")
     ap.add_argument("--noise-scale", type=float, help="sensor noise multiplier (default: the study's)")
     ap.add_argument("--no-real", action="store_true", help="skip the real-data (BROAD) line")
+    ap.add_argument("--broad-sensitivity", action="store_true",
+                    help="only the BROAD offsets over a grid of detector settings, the 9-parameter fit beside "
+                         "the fit with the lever arm")
     args = ap.parse_args(argv)
+    broad = shared_dir() / "data" / "real" / "broad" / "02_undisturbed_slow_rotation_B.hdf5"
+    if args.broad_sensitivity:
+        if not broad.exists():
+            print(f"{broad}: not present", file=sys.stderr)
+            return 2
+        print(f"Real data: {broad.name} (already calibrated, m/s^2): offsets over detector settings")
+        print(format_sensitivity(broad_sensitivity(broad)))
+        return 0
     seed, noise = args.seed, args.noise_scale
     if seed is None or noise is None:
         from .study_manifest import load_study
@@ -1913,12 +2222,16 @@ def main(argv=None) -> int:
     print(format_rows(rows))
     ok = all(r.ok for r in rows if r.counted)
     if not args.no_real:
-        broad = shared_dir() / "data" / "real" / "broad" / "02_undisturbed_slow_rotation_B.hdf5"
         if broad.exists():
             real, _ = evaluate_real_broad(broad)
             print(f"\nReal data: {broad.name} (already calibrated, m/s^2), detector tolerance "
-                  f"{BROAD_TOLERANCE_MS2:g} m/s^2, positions >= {BROAD_MIN_DURATION_S:g} s")
+                  f"{BROAD_TOLERANCE_MS2:g} m/s^2, positions >= {BROAD_MIN_DURATION_S:g} s, rigid-body "
+                  "acceleration of the hand's rotation modelled (lever arm fitted)")
             print(format_rows(real))
+            ok = ok and all(r.ok for r in real if r.counted)
+            plain, _ = evaluate_real_broad(broad, lever_arm=False)
+            print("\nThe same without the rigid-body term (9 parameters only), for comparison:")
+            print(format_rows(plain))
         else:
             print(f"\nReal data: {broad} not present; line skipped")
     return 0 if ok else 1

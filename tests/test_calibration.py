@@ -350,6 +350,80 @@ def test_trunk_accelerometer_uses_detected_positions():
     assert np.max(np.abs(lab.b - TRUE_TRUNK.b_array)) > np.max(np.abs(cal.b - TRUE_TRUNK.b_array))
 
 
+def hand_held_rotation(r_m=(0.09, -0.01, 0.02), duration_s=90.0, fs_fine=2000.0, seed=4):
+    """A unit turned by hand about a fixed centre a lever arm ``r_m`` away (physics by finite differences).
+
+    Returns the body rate (rad/s), the specific force in the body frame
+    (m/s^2, ``R^T (d2p/dt2 - g)`` with ``g = (0, 0, -9.80665)``), both
+    decimated to ``FS``, and the gravity-only part ``-R^T g``.
+    """
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration_s * fs_fine)) / fs_fine
+    # smooth body rates, 0.3-2 rad/s, changing direction every second or so
+    freq = rng.uniform(0.05, 0.4, (3, 4))
+    amp = rng.uniform(0.2, 0.8, (3, 4))
+    phase = rng.uniform(0, 2 * np.pi, (3, 4))
+    w = np.stack([(amp[k] * np.sin(2 * np.pi * freq[k] * t[:, None] + phase[k])).sum(axis=1) for k in range(3)],
+                 axis=1)
+    steps = Rotation.from_rotvec(w[:-1] / fs_fine)
+    rots = [Rotation.identity()]
+    for s_ in steps:
+        rots.append(rots[-1] * s_)
+    R = Rotation.concatenate(rots)
+    p = R.apply(np.asarray(r_m))                          # the sensor, centre of rotation at the origin
+    p_dd = np.gradient(np.gradient(p, 1 / fs_fine, axis=0), 1 / fs_fine, axis=0)
+    g = np.array([0.0, 0.0, -9.80665])
+    f_b = R.inv().apply(p_dd - g)
+    g_b = R.inv().apply(-g)
+    step = int(fs_fine / FS)
+    sl = slice(2, None, step)                             # skip the one-sided differences at the start
+    return w[sl], f_b[sl], g_b[sl]
+
+
+def test_rigid_body_matrices_match_finite_difference_physics():
+    from gaitwatch_lib.calibration import rigid_body_matrices
+
+    r = np.array([0.09, -0.01, 0.02])
+    w, f_b, g_b = hand_held_rotation(r, duration_s=20.0)
+    intervals = [(i, i + 8) for i in range(10, len(w) - 10, 37)]
+    K = rigid_body_matrices(w, FS, intervals, reading="specific-force", unit_ms2=1.0)
+    motion = np.array([(f_b - g_b)[a:b].mean(axis=0) for a, b in intervals])
+    assert np.max(np.abs(motion)) > 0.1                      # the effect is there (m/s^2)
+    np.testing.assert_allclose(K @ r, motion, atol=2e-3)
+    # gravity-positive reading in g: the opposite sign, divided by g
+    K_gp = rigid_body_matrices(w, FS, intervals)
+    np.testing.assert_allclose(K_gp, -K / 9.80665)
+    with pytest.raises(ValueError, match="reading="):
+        rigid_body_matrices(w, FS, intervals, reading="up")
+    with pytest.raises(ValueError, match=r"intervals\[0\]"):
+        rigid_body_matrices(w, FS, [(0, len(w) + 1)])
+
+
+@pytest.mark.parametrize("reading", ["gravity-positive", "specific-force"])
+def test_trunk_accelerometer_turned_by_hand_fits_the_lever_arm(reading):
+    r = np.array([0.09, -0.01, 0.02])
+    w, f_b, _ = hand_held_rotation(r)
+    a_g = (-f_b if reading == "gravity-positive" else f_b) / 9.80665
+    rng = np.random.default_rng(5)
+    raw = _q(counts_from_ellipsoid(a_g, TRUE_TRUNK) + rng.normal(0, 1.0, a_g.shape))
+    kw = dict(radius=1.0, tolerance=30.0, min_duration_s=0.05)
+    plain = calibrate_trunk_accelerometer(raw, FS, **kw)
+    held = calibrate_trunk_accelerometer(raw, FS, gyro_rps=w, reading=reading, **kw)
+    assert held.n_positions >= 100
+    np.testing.assert_allclose(held.fit.lever_arm_m, r, atol=0.005)
+    err_held = np.max(np.abs(held.b - TRUE_TRUNK.b_array))
+    err_plain = np.max(np.abs(plain.b - TRUE_TRUNK.b_array))
+    assert err_held < 1.0 < err_plain                       # counts: the centripetal term biases the 9 parameters
+    assert np.all(held.fit.b_se > 0) and np.all(held.fit.b_se < 1.0)
+    assert held.residual_after < plain.residual_after
+    d = held.to_dict()
+    assert len(d["lever_arm_m"]) == 3 and len(d["b_se"]) == 3 and plain.to_dict()["lever_arm_m"] is None
+    with pytest.raises(ValueError, match="gyro_rps: shape"):
+        calibrate_trunk_accelerometer(raw, FS, gyro_rps=w[:-1], **kw)
+
+
 def test_trunk_accelerometer_too_few_positions():
     raw, _ = trunk_positions_signal(n_positions=6)
     with pytest.raises(CalibrationError, match=r"found 6 distinct quasi-static positions.*needs at least 9"):
@@ -500,6 +574,10 @@ def test_real_broad_accelerometer_sphere(real_data):
     radius = rows[0]
     assert radius.ok, radius  # within 0.5 % of 9.81 m/s^2
     assert cal.n_positions >= 100
-    # the issue asked for offsets under 0.05 m/s^2; this continuously turning trial supports 0.07
-    # (x: -0.069, y: +0.049, z: -0.018 m/s^2), see the module's BROAD notes
-    assert np.max(np.abs(cal.b)) < 0.08
+    assert np.max(np.abs(cal.b)) < 0.05, cal.b  # the unit is calibrated already: offsets 0
+    # the hand turned the unit about a centre about 9 cm along its x axis
+    la = cal.fit.lever_arm_m
+    assert 0.06 < la[0] < 0.13 and np.all(np.abs(la[1:]) < 0.02), la
+    # without the rigid-body term the centripetal acceleration pulls the centre towards -x
+    _, plain = evaluate_real_broad(path, lever_arm=False)
+    assert plain.b[0] < -0.05 and np.abs(plain.b[0]) > 2 * np.abs(cal.b[0])
