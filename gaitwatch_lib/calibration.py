@@ -1815,19 +1815,29 @@ def magnitude_error_pct(S_rec, b_rec, S_true, b_true, radius: float = 1.0) -> fl
 
 
 def _simulate_with_biases(name: str, seed: int, noise_scale: float):
-    """A simulated manoeuvre, the simulator's true per-sample sensor biases and cross-axis matrices.
+    """A simulated manoeuvre, the simulator's true per-sample sensor errors and cross-axis matrices.
 
     The truth dict carries gyroscope and accelerometer biases but neither
-    the magnetometer's nor the sensors' cross-axis sensitivity, so the
-    simulator's sensor model is wrapped for the duration of the call to keep
-    them (read-only use of the simulator; the counts are identical to the
-    study's files). ``cross[kind]`` is the (3, 3) cross-axis matrix of a
-    sensor kind ("trunk_acc", ...), ``cross[kind + "/error"]`` its total
-    error (bias and noise) per sample.
+    the magnetometer's, nor the sensors' noise, nor their cross-axis
+    sensitivity, so the simulator's sensor model is wrapped for the duration
+    of the call to keep them (read-only use of the simulator; the counts are
+    identical to the study's files).
+
+    Returns
+    -------
+    rec, truth
+        As :func:`~gaitwatch_lib.simulate.manoeuvres.simulate_manoeuvre`.
+    biases : dict
+        ``(unit, sensor) -> (n, 3)`` bias (turn-on + random walk), physical units.
+    errors : dict
+        ``(unit, sensor) -> (n, 3)`` total error: bias and noise (white and
+        flicker), physical units, on the recording's time axis.
+    cross : dict
+        ``kind -> (3, 3)`` cross-axis matrix of a sensor kind ("trunk_acc", ...).
     """
     from .simulate import imu, manoeuvres as sim
 
-    captured, cross = {}, {}
+    captured, cross, by_id = {}, {}, {}
     orig_units, orig_measure = sim.simulate_units, imu.measure
 
     def keep(*args, **kwargs):
@@ -1838,8 +1848,9 @@ def _simulate_with_biases(name: str, seed: int, noise_scale: float):
     def keep_cross(ideal, kind, err, *args, **kwargs):
         y, b = orig_measure(ideal, kind, err, *args, **kwargs)
         cross[kind] = np.array(err.cross)
-        # the sensor's total error (bias + noise) on its own time axis, physical units
-        cross[kind + "/error"] = y - (np.asarray(ideal) @ err.cross.T)[::imu.DECIMATE][:y.shape[0]]
+        # the sensor's total error (bias + noise) on its own time axis, physical units; found again
+        # by the identity of the bias array the simulator files under (unit, sensor)
+        by_id[id(b)] = y - (np.asarray(ideal) @ err.cross.T)[::imu.DECIMATE][:y.shape[0]]
         return y, b
 
     sim.simulate_units, imu.measure = keep, keep_cross
@@ -1847,7 +1858,9 @@ def _simulate_with_biases(name: str, seed: int, noise_scale: float):
         rec, truth = sim.simulate_manoeuvre(name, seed, noise_scale=noise_scale)
     finally:
         sim.simulate_units, imu.measure = orig_units, orig_measure
-    return rec, truth, captured.get("bias", {}), cross
+    biases = captured.get("bias", {})
+    errors = {key: by_id[id(b)] for key, b in biases.items() if id(b) in by_id}
+    return rec, truth, biases, errors, cross
 
 
 def _static_mean(bias_n3, intervals, axis: int | None = None):
@@ -1910,7 +1923,7 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     for name, (chapter, unit, sensor, axis) in sim.MANOEUVRE_INFO.items():
         if names is not None and name not in names:
             continue
-        rec, truth, biases, cross = _simulate_with_biases(name, seed, noise_scale)
+        rec, truth, biases, errors, cross = _simulate_with_biases(name, seed, noise_scale)
         if chapter == "axes":
             trials.append(IdentificationTrial(rec, unit, sensor, "zx" if axis == "xz" else axis, name))
             continue
@@ -1918,18 +1931,22 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
             c = calibrate_gyro_recording(rec, unit, axis, base)
             t = dev.gyro[unit][axis]
             ai = "xyz".index(axis)
-            b_eff = t.b + t.k * _static_mean(truth["gyro_bias_dps"][unit], c.static_intervals, ai)
+            b_on = t.b + t.k * _static_mean(truth["gyro_bias_dps"][unit], c.static_intervals, ai)
+            # what the rests reveal: the constant plus the sensor's mean error over them (bias and the
+            # mean of its slow, flicker noise, which over a rest is indistinguishable from bias)
+            b_eff = t.b + t.k * _static_mean(errors[(unit, "gyro")], c.static_intervals, ai)
             rows.append(RecoveryRow(f"{unit} gyro {axis} scale k", c.scale, t.k, 100 * (c.scale / t.k - 1), 0.5,
                                     "%", f"{c.n_turns} turns, spread {c.scale_spread_pct:.2f} %"))
             rows.append(RecoveryRow(f"{unit} gyro {axis} bias b", c.bias, b_eff, c.bias - b_eff, 2.0, "counts",
-                                    f"constant {t.b:.1f} + turn-on bias {b_eff - t.b:+.1f}"))
+                                    f"constant {t.b:.1f}, with the bias {b_on:.1f} ({c.bias - b_on:+.2f}), "
+                                    f"with the noise's mean {b_eff:.1f}"))
         elif sensor == "acc" and unit != "trunk":
             r = calibrate_biaxial_unit(rec, unit, base)
             for ax in "xz":
                 c, t = getattr(r, ax), dev.acc[unit][ax]
                 # a = k raw + b reads a + bias with the constant b: the day's offset is b - bias
                 used = [c.positions.intervals[c.plus_index], c.positions.intervals[c.minus_index]]
-                b_eff = t.b - _static_mean(truth["acc_bias_g"][unit], used, "xyz".index(ax))
+                b_eff = t.b - _static_mean(errors[(unit, "acc")], used, "xyz".index(ax))
                 rows.append(RecoveryRow(f"{unit} acc {ax} k", c.k, t.k, 100 * (c.k / t.k - 1), 0.5, "%",
                                         f"{c.positions.n_positions} positions"))
                 rows.append(RecoveryRow(f"{unit} acc {ax} b", c.b, b_eff, 100 * (c.b / b_eff - 1), 0.5, "%",
@@ -1948,12 +1965,13 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
             b_on = true.b_array + true.S_array @ _static_mean(biases[("trunk", sensor)], used)
             # what the recording can reveal: the constant plus the sensor's mean error (turn-on bias and the
             # mean of its low-frequency noise) over the samples the fit used
-            b_eff = true.b_array + true.S_array @ _static_mean(cross[f"trunk_{sensor}/error"], used)
+            b_eff = true.b_array + true.S_array @ _static_mean(errors[("trunk", sensor)], used)
             what = "accelerometer" if sensor == "acc" else "magnetometer"
             for i, ax in enumerate("xyz"):
                 rows.append(RecoveryRow(f"trunk {what} centre b{ax}", c.b[i], b_eff[i], c.b[i] - b_eff[i], 1.0,
                                         "counts", f"constant {true.b_array[i]:.2f}, with turn-on bias "
-                                                  f"{b_on[i]:.2f}"))
+                                                  f"{b_on[i]:.2f}; fit's standard error {c.fit.b_se[i]:.2f} "
+                                                  "(white noise)"))
             # the sensor's own cross-axis sensitivity C is part of what the ellipsoid calibrates: v = S C m + b
             S_eff = true.S_array @ cross.get(f"trunk_{sensor}", np.eye(3))
             err = magnitude_error_pct(c.S, c.b, S_eff, b_eff, radius)
@@ -2176,11 +2194,77 @@ def format_rows(rows: Sequence[RecoveryRow]) -> str:
     return "\n".join(lines)
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"1-10"``, ``"3,7,9"`` or ``"1-5,20131210"`` as a list of seeds."""
+    seeds: list[int] = []
+    for part in str(text).split(","):
+        part = part.strip()
+        try:
+            if "-" in part[1:]:
+                a, b = part.split("-", 1) if not part.startswith("-") else (part, part)
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ValueError
+                seeds.extend(range(lo, hi + 1))
+            else:
+                seeds.append(int(part))
+        except ValueError:
+            raise ValueError(f"seeds={text!r}: {part!r} is not a seed or a range A-B with A <= B") from None
+    return seeds
+
+
+def _evaluate_seed(args) -> list[RecoveryRow]:
+    seed, noise = args
+    return evaluate_simulated_calibration(seed, noise)
+
+
+def evaluate_seeds(seeds: Sequence[int], noise_scale: float = 1.0,
+                   processes: int | None = None) -> dict[int, list[RecoveryRow]]:
+    """:func:`evaluate_simulated_calibration` for several seeds (in parallel processes).
+
+    Returns
+    -------
+    dict
+        seed -> its rows, in the order of ``seeds``.
+    """
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    seeds = [int(s) for s in seeds]
+    n = max(1, min(len(seeds), processes or os.cpu_count() or 1))
+    if n == 1:
+        return {s: _evaluate_seed((s, noise_scale)) for s in seeds}
+    with ProcessPoolExecutor(n) as ex:
+        results = list(ex.map(_evaluate_seed, [(s, float(noise_scale)) for s in seeds]))
+    return dict(zip(seeds, results))
+
+
+def format_seed_summary(by_seed: dict[int, list[RecoveryRow]]) -> str:
+    """One line per row of :func:`evaluate_simulated_calibration` over seeds: worst error and how many passed."""
+    seeds = list(by_seed)
+    names = [r.quantity for r in by_seed[seeds[0]]]
+    lines = [f"{'quantity':<52} {'tol':>6} {'unit':<6} {'worst error':>11} {'(seed)':>10} {'within':>8}"]
+    for i, name in enumerate(names):
+        rows = [by_seed[s][i] for s in seeds]
+        worst = max(range(len(rows)), key=lambda k: abs(rows[k].error))
+        n_ok = sum(r.ok for r in rows)
+        tag = "" if rows[0].counted else " (informative)"
+        lines.append(f"{name:<52} {rows[0].tolerance:>6g} {rows[0].unit:<6} {rows[worst].error:>+11.3f} "
+                     f"{seeds[worst]:>10} {n_ok:>4}/{len(rows):<3}{tag}")
+    all_ok = [s for s in seeds if all(r.ok for r in by_seed[s] if r.counted)]
+    failing = {s: [r.quantity for r in by_seed[s] if r.counted and not r.ok] for s in seeds if s not in all_ok}
+    lines.append(f"seeds with every counted row within tolerance: {len(all_ok)} of {len(seeds)}"
+                 + "".join(f"\n  seed {s}: {', '.join(q)}" for s, q in failing.items()))
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     """``python -m gaitwatch_lib.calibration``: recovered vs true constants on the simulated study.
 
     Options: ``--study STUDY.toml`` (its seed; default the default study),
     ``--seed N`` (overrides), ``--noise-scale X`` (default the study's, 1),
+    ``--seeds 1-10`` (several seeds in parallel processes: per row the worst
+    error and how many seeds are within tolerance; no BROAD lines),
     ``--no-real`` (skip the BROAD real-data lines, which need ``../shared``),
     ``--broad-sensitivity`` (only the BROAD offsets over a grid of detector
     settings, with and without the lever arm: :func:`broad_sensitivity`).
@@ -2197,6 +2281,8 @@ def main(argv=None) -> int:
     ap.add_argument("--study", default=None, help="study manifest (default: the default study)")
     ap.add_argument("--seed", type=int, help="simulation seed (default: the study's)")
     ap.add_argument("--noise-scale", type=float, help="sensor noise multiplier (default: the study's)")
+    ap.add_argument("--seeds", help="several seeds, e.g. 1-10 or 3,7,20131210: a summary per row (worst error, "
+                                    "how many seeds within tolerance) instead of the full table")
     ap.add_argument("--no-real", action="store_true", help="skip the real-data (BROAD) line")
     ap.add_argument("--broad-sensitivity", action="store_true",
                     help="only the BROAD offsets over a grid of detector settings, the 9-parameter fit beside "
@@ -2217,6 +2303,11 @@ def main(argv=None) -> int:
         st = load_study(args.study or default_study_manifest())
         seed = st.simulation.seed if seed is None else seed
         noise = st.simulation.noise_scale if noise is None else noise
+    if args.seeds:
+        by_seed = evaluate_seeds(parse_seeds(args.seeds), float(noise))
+        print(f"Simulated study, seeds {args.seeds}, noise scale {noise:g}: recovered vs TRUE constants")
+        print(format_seed_summary(by_seed))
+        return 0 if all(r.ok for rows in by_seed.values() for r in rows if r.counted) else 1
     rows = evaluate_simulated_calibration(int(seed), float(noise))
     print(f"Simulated study, seed {seed}, noise scale {noise:g}: recovered vs TRUE constants")
     print(format_rows(rows))

@@ -558,6 +558,25 @@ def test_simulated_twice_the_noise():
     assert _failures(rows) == []
 
 
+def test_seed_ranges_and_summary():
+    from gaitwatch_lib.calibration import RecoveryRow, format_seed_summary, parse_seeds
+
+    assert parse_seeds("1-3,7, 20131210") == [1, 2, 3, 7, 20131210]
+    with pytest.raises(ValueError, match="'5-2' is not a seed"):
+        parse_seeds("5-2")
+    with pytest.raises(ValueError, match="'x' is not a seed"):
+        parse_seeds("1,x")
+    rows = {1: [RecoveryRow("gyro bias", 10.5, 10.0, 0.5, 2.0, "counts"),
+                RecoveryRow("radius", 1.0, 1.0, 0.9, 0.5, "%", counted=False)],
+            2: [RecoveryRow("gyro bias", 7.0, 10.0, -3.0, 2.0, "counts"),
+                RecoveryRow("radius", 1.0, 1.0, 0.1, 0.5, "%", counted=False)]}
+    text = format_seed_summary(rows)
+    line = next(t for t in text.splitlines() if t.startswith("gyro bias"))
+    assert "-3.000" in line and " 2 " in line and "1/2" in line
+    assert "(informative)" in next(t for t in text.splitlines() if t.startswith("radius"))
+    assert "every counted row within tolerance: 1 of 2" in text and "seed 2: gyro bias" in text
+
+
 def test_evaluation_rejects_unknown_manoeuvres():
     _sim()
     from gaitwatch_lib.calibration import evaluate_simulated_calibration
