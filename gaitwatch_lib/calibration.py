@@ -18,9 +18,13 @@ saturated samples, flags):
   (2009), eq. 3.2-3.6: ``v = S m + b`` with ``S`` symmetric, solved by
   Levenberg-Marquardt from an algebraic initial guess.
 - :func:`calibrate_trunk_accelerometer` (ellipsoid on the detected
-  quasi-static positions: the lab fed the whole raw signal to its fit, a
-  defect not copied here) and :func:`calibrate_magnetometer` (ellipsoid on
-  every valid de-multiplexed sample of the random-motion recording).
+  quasi-static positions, each trimmed to its still core: the lab fed the
+  whole raw signal to its fit, a defect not copied here; for a unit turned
+  by hand the gyroscope lets the fit model the rigid-body acceleration,
+  :func:`rigid_body_matrices`) and :func:`calibrate_magnetometer`
+  (ellipsoid on every valid de-multiplexed sample of the random-motion
+  recording). Every ellipsoid fit reports the standard errors of its
+  offsets.
 
 Every automatic step can be overridden by sample ranges (``static_range``,
 ``turn_ranges``, ``position_ranges``) for odd recordings. Results go into a
@@ -51,7 +55,7 @@ from .device_profile import (DeviceProfile, EllipsoidCal, LinearCal, apply_ellip
                              write_profile)
 from .errors import CalibrationError
 from .quasi_static import (LAB_MIN_SEPARATION_COUNTS, LAB_TOLERANCE_COUNTS, QuasiStaticPositions,
-                           auto_tolerance, detect_quasi_static, mode_1d, positions_from_ranges)
+                           auto_tolerance, detect_quasi_static, mode_1d, noise_sigma, positions_from_ranges)
 from .recording import GaitWatchRecording, MAG_CHANNEL, demultiplex_magnetometer
 
 INT16_MIN = -32768
@@ -65,6 +69,9 @@ MIN_RECOMMENDED_TURNS = 5
 ELLIPSOID_N_PARAMS = 9
 #: Largest automatic detector tolerance of an accelerometer, g (tremor of a hand-held unit is ~0.03 g).
 AUTO_CAP_G = 0.25
+#: Still-core trimming of the accelerometer's positions, noise sigma (see
+#: :func:`calibrate_trunk_accelerometer`).
+CORE_N_SIGMA = 3.0
 #: Largest automatic detector tolerance of a gyroscope, deg/s.
 AUTO_CAP_DPS = 10.0
 SENSOR_NAMES = {"acc": "accelerometer", "gyro": "gyroscope", "mag": "magnetometer"}
@@ -1503,7 +1510,8 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
                                   saturated=None, channels: tuple[int, ...] = (),
                                   min_positions: int = ELLIPSOID_N_PARAMS, gyro_rps=None,
                                   reading: str = "gravity-positive",
-                                  unit_ms2: float = STANDARD_GRAVITY_MS2) -> EllipsoidCalibration:
+                                  unit_ms2: float = STANDARD_GRAVITY_MS2,
+                                  core_n_sigma: float | None = CORE_N_SIGMA) -> EllipsoidCalibration:
     """Ellipsoid calibration of a triaxial accelerometer on its quasi-static positions.
 
     Parameters
@@ -1552,6 +1560,15 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
         :func:`rigid_body_matrices`).
     unit_ms2 : float, default 9.80665
         m/s^2 per unit of ``radius``, with ``gyro_rps``.
+    core_n_sigma : float or None, default 3
+        Trim every detected position to its still core: the samples whose
+        0.05-s moving average stays within ``core_n_sigma`` noise sigma
+        (:func:`~gaitwatch_lib.quasi_static.noise_sigma`, per axis) of the
+        position's median (:func:`~gaitwatch_lib.quasi_static.still_core`).
+        The lab's 30-count tolerance takes in the start and end of the
+        moves, where the hand lifts the unit; on the simulated study the
+        trimming halves the calibrated ``|a|`` error. None keeps the lab's
+        intervals whole (and a unit that never rests has no still core).
 
     Returns
     -------
@@ -1580,8 +1597,15 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
     else:
         cap = None if base is None else AUTO_CAP_G * np.abs(np.diag(base.S_array))
         tol = resolve_tolerance(tolerance, v[~sat], fs_hz, cap=cap)
+        core = None
+        if core_n_sigma is not None:
+            if not (core_n_sigma > 0 and math.isfinite(core_n_sigma)):
+                raise ValueError(f"core_n_sigma={core_n_sigma!r}: must be a positive number of noise sigma, "
+                                 "or None")
+            core = core_n_sigma * np.nan_to_num(noise_sigma(v[~sat], fs_hz))
         pos = detect_quasi_static(v, fs_hz, tolerance=tol, min_duration_s=min_duration_s,
-                                  min_separation=min_separation, valid=~sat, mode_resolution=mode_resolution)
+                                  min_separation=min_separation, valid=~sat, mode_resolution=mode_resolution,
+                                  core_tolerance=core)
     pts = pos.values(statistic)
     K = None
     if gyro_rps is not None:
@@ -2064,7 +2088,7 @@ def broad_accelerometer_calibration(acc_ms2, gyro_rps, fs_hz: float, *,
                                          min_duration_s=min_duration_s,
                                          saturated=~np.all(np.isfinite(acc), axis=1),
                                          gyro_rps=gyro_rps if lever_arm else None, reading="specific-force",
-                                         unit_ms2=STANDARD_GRAVITY_MS2)
+                                         unit_ms2=STANDARD_GRAVITY_MS2, core_n_sigma=None)
 
 
 def evaluate_real_broad(path, *, tolerance_ms2: float = BROAD_TOLERANCE_MS2,

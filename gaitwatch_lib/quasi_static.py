@@ -14,6 +14,12 @@ was then fed the whole raw signal, transitions and all. Here the detector
 returns the positions it found (:class:`QuasiStaticPositions`) and the
 calibration functions (:mod:`gaitwatch_lib.calibration`) fit those.
 
+One addition, optional (``core_tolerance``): every interval can be trimmed
+to its still core (:func:`still_core`), because the lab's tolerance (30
+counts, 0.11 g) also admits the slow start and end of the moves on either
+side, where a hand lifts or sets down the unit. The accelerometer
+calibration uses it by default (3 noise sigma).
+
 Samples can be excluded (``valid`` mask, e.g. saturated samples): an
 interval never spans an excluded sample.
 
@@ -61,6 +67,11 @@ class QuasiStaticPositions:
         Shortest interval kept, samples.
     min_separation : ndarray, shape (m,)
         Distinctness threshold used per axis, signal units.
+    core_tolerance : ndarray, shape (m,), or None
+        Tolerance of the still-core trimming per axis (signal units), None
+        when the lab's intervals were kept whole.
+    n_trimmed_samples : int
+        Samples the trimming removed from the kept intervals' edges.
     """
 
     intervals: tuple[tuple[int, int], ...]
@@ -72,6 +83,8 @@ class QuasiStaticPositions:
     tolerance: np.ndarray
     min_samples: int
     min_separation: np.ndarray
+    core_tolerance: np.ndarray | None = None
+    n_trimmed_samples: int = 0
 
     def __len__(self) -> int:
         return len(self.intervals)
@@ -215,10 +228,70 @@ def _as_2d(signal, name="signal") -> np.ndarray:
     return x
 
 
+def still_core(signal, start: int, stop: int, tolerance, *, smooth_samples: int = 10) -> tuple[int, int]:
+    """The still core of an interval: its longest run that stays at the interval's median.
+
+    Parameters
+    ----------
+    signal : array_like, shape (n,) or (n, m)
+    start, stop : int
+        The interval ``[start, stop)``.
+    tolerance : float or array_like (m,)
+        Largest deviation per axis (signal units) of the moving average
+        from the interval's per-axis median.
+    smooth_samples : int, default 10
+        Length of the centred moving average (0.05 s at 200 Hz), so that
+        single noisy samples do not break the run.
+
+    Returns
+    -------
+    (int, int)
+        The core ``[start', stop')``, within ``[start, stop)``; empty
+        (``start' == stop'``) when no sample is within tolerance.
+
+    Notes
+    -----
+    The lab's detector anchors an interval on its first sample and lets it
+    grow while every axis stays within ``dmax`` (30 counts, 0.11 g): it
+    takes in the slow start and end of the moves on either side, where the
+    hand lifts and sets down the unit (for the simulated study +0.3 % of
+    ``|a|`` on the positions' means). Trimming each interval to the samples
+    that stay within a few noise sigma of its median removes them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.quasi_static import still_core
+    >>> x = np.r_[np.linspace(0, 20, 40), np.full(200, 20.0), np.linspace(20, 0, 40)]
+    >>> print(still_core(x, 0, x.size, 2.0))
+    (36, 245)
+    """
+    x = _as_2d(signal)[int(start):int(stop)]
+    if x.shape[0] == 0:
+        return int(start), int(start)
+    tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (x.shape[1],))
+    k = max(int(smooth_samples), 1)
+    med = np.nanmedian(x, axis=0)
+    # centred moving average with edge-shrinking windows (no zero padding)
+    c = np.vstack([np.zeros((1, x.shape[1])), np.nancumsum(x, axis=0)])
+    i = np.arange(x.shape[0])
+    lo, hi = np.clip(i - k // 2, 0, x.shape[0]), np.clip(i - k // 2 + k, 0, x.shape[0])
+    sm = (c[hi] - c[lo]) / (hi - lo)[:, None]
+    ok = np.all(np.abs(sm - med) <= tol, axis=1)
+    if not ok.any():
+        return int(start), int(start)
+    # the longest run of True
+    edges = np.diff(np.r_[0, ok.astype(np.int8), 0])
+    run_starts, run_stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    j = int(np.argmax(run_stops - run_starts))
+    return int(start) + int(run_starts[j]), int(start) + int(run_stops[j])
+
+
 def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float = LAB_TOLERANCE_COUNTS,
                         min_duration_s: float | None = None, min_samples: int | None = None,
                         min_separation: float | None = None, valid=None,
-                        mode_resolution: float | None = None) -> QuasiStaticPositions:
+                        mode_resolution: float | None = None, core_tolerance=None,
+                        smooth_samples: int = 10) -> QuasiStaticPositions:
     """Find quasi-static positions in a one- or multi-axis signal.
 
     Parameters
@@ -246,6 +319,13 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
         one.
     mode_resolution : float or None, default None
         Bin width of the mode (see :func:`mode_1d`); None for integer counts.
+    core_tolerance : float or array_like (m,), optional
+        Trim every candidate to its still core (:func:`still_core`) with
+        this tolerance (signal units, e.g. 3 noise sigma); a core shorter
+        than ``min_samples`` drops the candidate. None (default) keeps the
+        lab's intervals whole.
+    smooth_samples : int, default 10
+        Moving average of the trimming.
 
     Returns
     -------
@@ -256,7 +336,8 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
     Interval ``[i, j)`` starts at sample ``i`` and grows while
     ``max_axis |x[j] - x[i]| <= tolerance``; the next interval starts at the
     first sample that broke the tolerance. An interval is a candidate when
-    ``j - i >= min_samples``; candidate ``c`` is kept when
+    ``j - i >= min_samples`` (after trimming, with ``core_tolerance``);
+    candidate ``c`` is kept when
     ``max_axis |mode(c) - mode(last kept)| > min_separation``.
 
     Examples
@@ -327,6 +408,20 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
             cands.append((i, j))
         i = j
 
+    removed = {}  # trimmed interval -> samples taken off its edges
+    core_tol = None
+    if core_tolerance is not None:
+        core_tol = np.broadcast_to(np.asarray(core_tolerance, dtype=float), (m,)).copy()
+        if not np.all(core_tol >= 0) or not np.all(np.isfinite(core_tol)):
+            raise ValueError(f"core_tolerance={core_tolerance!r}: must be finite values >= 0 in the signal's units")
+        trimmed = []
+        for a, b in cands:
+            a2, b2 = still_core(x, a, b, core_tol, smooth_samples=smooth_samples)
+            if b2 - a2 >= min_samples:
+                trimmed.append((a2, b2))
+                removed[(a2, b2)] = (b - a) - (b2 - a2)
+        cands = trimmed
+
     kept, modes, means, stds = [], [], [], []
     last = None
     for a, b in cands:
@@ -346,7 +441,8 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
         means=np.array(means, dtype=float).reshape(shape),
         stds=np.array(stds, dtype=float).reshape(shape),
         n_candidates=len(cands), n_excluded_samples=n_excluded, tolerance=tol.copy(),
-        min_samples=min_samples, min_separation=sep)
+        min_samples=min_samples, min_separation=sep, core_tolerance=core_tol,
+        n_trimmed_samples=int(sum(removed.get(iv, 0) for iv in kept)))
 
 
 def positions_from_ranges(signal, ranges, *, mode_resolution: float | None = None,

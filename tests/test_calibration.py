@@ -68,21 +68,28 @@ def sphere_directions(n, seed):
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def held_directions(dirs, hold_s, phase, transition):
+    """Gravity directions held ``hold_s`` each, joined by ``transition(phase, d, d_next)`` (n, 3) in g."""
+    parts = []
+    for i, d in enumerate(dirs):
+        parts.append(np.repeat(d[None], int(hold_s * FS), axis=0))
+        if i + 1 < len(dirs):
+            parts.append(transition(phase, d, dirs[i + 1]))
+    return np.concatenate(parts)
+
+
+def _chord(u, d, d_next):
+    tr = (1 - u) * d + u * d_next
+    return tr / np.linalg.norm(tr, axis=1, keepdims=True)
+
+
 def trunk_positions_signal(cal=TRUE_TRUNK, n_positions=24, hold_s=1.5, noise=2.0, seed=2):
     """Quasi-static positions with shaky transitions (linear acceleration) between them, raw (n, 3)."""
     rng = np.random.default_rng(seed)
     dirs = sphere_directions(n_positions, seed)
-    parts = []
-    for i, d in enumerate(dirs):
-        parts.append(np.repeat(d[None], int(hold_s * FS), axis=0))
-        if i + 1 < n_positions:
-            m = int(0.6 * FS)
-            s = np.linspace(0, 1, m)[:, None]
-            tr = (1 - s) * d + s * dirs[i + 1]
-            tr /= np.linalg.norm(tr, axis=1, keepdims=True)
-            tr += 0.4 * np.sin(np.pi * s) * rng.normal(size=3)  # linear acceleration while moving
-            parts.append(tr)
-    a = np.concatenate(parts)
+    # linear acceleration while moving
+    a = held_directions(dirs, hold_s, np.linspace(0, 1, int(0.6 * FS))[:, None],
+                        lambda s, d, e: _chord(s, d, e) + 0.4 * np.sin(np.pi * s) * rng.normal(size=3))
     return _q(counts_from_ellipsoid(a, cal) + rng.normal(0, noise, a.shape)), dirs
 
 
@@ -422,6 +429,38 @@ def test_trunk_accelerometer_turned_by_hand_fits_the_lever_arm(reading):
     assert len(d["lever_arm_m"]) == 3 and len(d["b_se"]) == 3 and plain.to_dict()["lever_arm_m"] is None
     with pytest.raises(ValueError, match="gyro_rps: shape"):
         calibrate_trunk_accelerometer(raw, FS, gyro_rps=w[:-1], **kw)
+
+
+def lifted_positions_signal(cal=TRUE_TRUNK, n_positions=18, hold_s=2.0, move_s=1.2, lift_g=0.035, seed=6):
+    """Positions joined by smooth moves during which the hand lifts the unit.
+
+    The lift's acceleration is largest at the start and end of each move
+    (``lift_g cos(2 pi s)`` along gravity, ``s`` the move's phase), where the
+    unit hardly turns yet: the lab's 30-count tolerance takes it in.
+    """
+    from gaitwatch_lib.simulate.body import smoothstep
+
+    rng = np.random.default_rng(seed)
+    a = held_directions(sphere_directions(n_positions, seed), hold_s,
+                        np.arange(int(move_s * FS))[:, None] / (move_s * FS),
+                        lambda s, d, e: _chord(smoothstep(s), d, e) * (1 + lift_g * np.cos(2 * np.pi * s)))
+    return _q(counts_from_ellipsoid(a, cal) + rng.normal(0, 1.0, a.shape))
+
+
+def test_trunk_accelerometer_positions_trimmed_to_their_still_core():
+    raw = lifted_positions_signal()
+    lab = calibrate_trunk_accelerometer(raw, FS, radius=1.0, core_n_sigma=None)
+    core = calibrate_trunk_accelerometer(raw, FS, radius=1.0)
+    assert core.n_positions == lab.n_positions == 18
+    assert core.positions.n_trimmed_samples > 0 and lab.positions.core_tolerance is None
+    err_lab = np.max(np.abs(lab.b - TRUE_TRUNK.b_array))
+    err_core = np.max(np.abs(core.b - TRUE_TRUNK.b_array))
+    scale_lab = np.max(np.abs(np.diag(lab.S) / np.diag(TRUE_TRUNK.S_array) - 1))
+    scale_core = np.max(np.abs(np.diag(core.S) / np.diag(TRUE_TRUNK.S_array) - 1))
+    assert err_core < 0.5 and scale_core < 0.001
+    assert scale_core < scale_lab / 3 and err_core < err_lab
+    with pytest.raises(ValueError, match="core_n_sigma"):
+        calibrate_trunk_accelerometer(raw, FS, core_n_sigma=0.0)
 
 
 def test_trunk_accelerometer_too_few_positions():

@@ -102,3 +102,39 @@ def test_bad_arguments_named():
         detect_quasi_static(x, 200.0, valid=np.ones(5, bool))
     with pytest.raises(ValueError, match="signal"):
         detect_quasi_static(np.zeros((0, 3)), 200.0)
+
+
+def test_still_core_trims_the_slow_start_and_end_of_the_moves():
+    from gaitwatch_lib.quasi_static import noise_sigma, still_core
+
+    # slow ramps (200 samples over 60 counts): the lab's 30-count tolerance takes in half of each
+    levels = [[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    x, truth = _steps(levels, hold=400, ramp=200, noise=1.0, seed=3)
+    lab = detect_quasi_static(x, 200.0, tolerance=30, min_duration_s=1.0)
+    sigma = noise_sigma(x, 200.0)
+    trimmed = detect_quasi_static(x, 200.0, tolerance=30, min_duration_s=1.0, core_tolerance=3 * sigma)
+    assert lab.n_positions == trimmed.n_positions == 3
+    (a, b), (ta, tb) = lab.intervals[1], truth[1]
+    assert a < ta - 50 and b > tb + 50                       # the lab's interval reaches into both ramps
+    for (ca, cb), (ta, tb) in zip(trimmed.intervals, truth):
+        assert ta - 15 <= ca and cb <= tb + 15                # the core: the hold and a few ramp samples
+        assert cb - ca >= (tb - ta) * 0.8 or ca == 0
+    lab_err = np.abs(lab.means[1, 0] - 60.0)
+    core_err = np.abs(trimmed.means[1, 0] - 60.0)
+    assert core_err < 0.5 < lab_err
+    assert trimmed.n_trimmed_samples > 100 and lab.n_trimmed_samples == 0
+    assert lab.core_tolerance is None and np.allclose(trimmed.core_tolerance, 3 * sigma)
+    # an interval with nothing still in it has an empty core
+    ramp = np.linspace(0, 100, 200)
+    assert still_core(ramp, 0, 200, 0.5)[1] - still_core(ramp, 0, 200, 0.5)[0] < 5
+    with pytest.raises(ValueError, match="core_tolerance"):
+        detect_quasi_static(x, 200.0, tolerance=30, core_tolerance=-1.0)
+
+
+def test_a_candidate_whose_core_is_too_short_is_dropped():
+    # a "position" that is really a slow drift passes the lab's tolerance but has no still core
+    x = np.r_[np.full(400, 0.0), np.linspace(100, 125, 400), np.full(400, 300.0)]
+    lab = detect_quasi_static(x, 200.0, tolerance=30, min_duration_s=1.0)
+    core = detect_quasi_static(x, 200.0, tolerance=30, min_duration_s=1.0, core_tolerance=1.0)
+    assert lab.intervals == ((0, 400), (400, 800), (800, 1200))
+    assert core.intervals == ((0, 400), (800, 1200))
