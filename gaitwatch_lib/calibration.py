@@ -72,6 +72,8 @@ AUTO_CAP_G = 0.25
 #: Still-core trimming of the accelerometer's positions, noise sigma (see
 #: :func:`calibrate_trunk_accelerometer`).
 CORE_N_SIGMA = 3.0
+#: Correlation length of the magnetometer's residuals for its standard errors, samples (2 s at 200 Hz).
+MAG_SE_LAG_SAMPLES = 400
 #: Largest automatic detector tolerance of a gyroscope, deg/s.
 AUTO_CAP_DPS = 10.0
 SENSOR_NAMES = {"acc": "accelerometer", "gyro": "gyroscope", "mag": "magnetometer"}
@@ -1012,10 +1014,10 @@ class EllipsoidFit:
     success : bool
     message : str
     b_se : ndarray, shape (3,)
-        Standard error of ``b`` (counts) from the Jacobian at the solution,
-        ``sqrt(diag((J^T J)^-1) * sum(r^2) / (n - p))`` with ``p`` unknowns:
-        how well the points determine the centre (large when the
-        orientations leave out a hemisphere).
+        Standard error of ``b`` (counts) from the Jacobian at the solution
+        (see :func:`fit_ellipsoid`, ``se_lags``): how well the points
+        determine the centre (large when the orientations leave out a
+        hemisphere, or when the noise is slow).
     lever_arm_m : ndarray, shape (3,), or None
         Fitted position of the sensor relative to the centre of rotation
         (metres, in the axes of ``S^-1 (v - b)``) when the fit modelled the
@@ -1240,7 +1242,7 @@ def rigid_body_matrices(gyro_rps, fs_hz: float, intervals, *, reading: str = "gr
 
 def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
                   min_points: int = ELLIPSOID_N_PARAMS, what: str = "points",
-                  max_axis_ratio: float = 4.0, rigid_body=None) -> EllipsoidFit:
+                  max_axis_ratio: float = 4.0, rigid_body=None, se_lags: int = 0) -> EllipsoidFit:
     """Nine-parameter ellipsoid fit after Camps et al. (manual eq. 3.2-3.6).
 
     Parameters
@@ -1267,6 +1269,11 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
         hand: the model becomes ``S^-1 (v - b) - K_i r = m`` and the lever
         arm ``r`` (3 more unknowns, metres) is fitted too
         (``EllipsoidFit.lever_arm_m``).
+    se_lags : int, default 0
+        Neighbouring points (in the given order) over which the residuals
+        are correlated, for the standard errors (``b_se``): 0 for
+        independent points (one per quasi-static position), more for a
+        dense time series (Newey-West estimate, see Notes).
 
     Returns
     -------
@@ -1298,6 +1305,13 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
     from the algebraic fit ``(v - c)^T M (v - c) = 1``. With ``rigid_body``
     the norm is taken of ``S^{-1}(v_i - b) - K_i r`` (starting from
     ``r = 0``).
+
+    Standard errors come from the Jacobian ``J`` at the solution:
+    ``sqrt(diag((J^T J)^-1) |r|^2 / (n - p))`` for independent points; with
+    ``se_lags = L`` the Newey-West estimate ``(J^T J)^-1 B (J^T J)^-1``,
+    ``B = sum_{|k| <= L} (1 - |k| / (L + 1)) sum_i g_i g_{i+k}^T``,
+    ``g_i = J_i^T r_i``, which stays honest when slow noise correlates
+    neighbouring samples.
 
     Examples
     --------
@@ -1392,7 +1406,7 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
             f"points' range {np.round(lo, 3).tolist()} .. {np.round(hi, 3).tolist()}: the points cover "
             "only a cap of the sphere; turn the unit through more orientations")
     r = np.linalg.norm(calibrated(S, b, lever), axis=1) - radius
-    se = _standard_errors(sol.jac, sol.fun, n_params)
+    se = _standard_errors(sol.jac, sol.fun, n_params, lags=int(se_lags))
     return EllipsoidFit(S=S, b=b, radius=float(radius), S0=S0, b0=b0,
                         residual_rms=float(np.sqrt(np.mean(r ** 2))), residual_max=float(np.max(np.abs(r))),
                         n_points=n, nfev=int(sol.nfev), success=bool(sol.success), message=str(sol.message),
@@ -1400,14 +1414,30 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
                         lever_arm_se_m=se[9:12] * radius if K is not None else None)
 
 
-def _standard_errors(jac, resid, n_params: int) -> np.ndarray:
-    """Standard errors of least-squares unknowns, ``sqrt(diag((J^T J)^+) s^2)``, ``s^2 = |r|^2 / (n - p)``."""
+def _standard_errors(jac, resid, n_params: int, lags: int = 0) -> np.ndarray:
+    """Standard errors of least-squares unknowns.
+
+    ``lags = 0``: independent residuals, ``sqrt(diag((J^T J)^+) s^2)`` with
+    ``s^2 = |r|^2 / (n - p)``. ``lags > 0``: residuals correlated over that
+    many neighbours (in the points' order), the Newey-West estimate
+    ``(J^T J)^+ B (J^T J)^+`` with ``B = sum_k w_k (G_k + G_k^T)``,
+    ``G_k = sum_i g_{i+k} g_i^T``, ``g_i = J_i r_i`` and Bartlett weights
+    ``w_k = 1 - k / (lags + 1)`` (``w_0 = 1/2``), scaled by ``n / (n - p)``.
+    """
     n = resid.shape[0]
     if n <= n_params:
         return np.full(n_params, np.nan)
-    s2 = float(resid @ resid) / (n - n_params)
-    cov = np.linalg.pinv(jac.T @ jac)
-    return np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2)
+    A = np.linalg.pinv(jac.T @ jac)
+    if lags <= 0:
+        s2 = float(resid @ resid) / (n - n_params)
+        return np.sqrt(np.clip(np.diag(A), 0.0, None) * s2)
+    g = jac * resid[:, None]
+    B = g.T @ g
+    for k in range(1, min(int(lags), n - 1) + 1):
+        G = g[k:].T @ g[:-k]
+        B += (1.0 - k / (lags + 1.0)) * (G + G.T)
+    cov = A @ B @ A * (n / (n - n_params))
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
 
 @dataclass(frozen=True, eq=False)
@@ -1645,7 +1675,8 @@ def magnetometer_saturation(mag_counts) -> np.ndarray:
 
 def calibrate_magnetometer(mag_counts, *, radius: float = 0.482352, base: EllipsoidCal | None = None,
                            sample_ranges: Sequence[tuple[int, int]] | None = None, step: int = 1,
-                           saturated=None, channels: tuple[int, ...] = (MAG_CHANNEL,)) -> EllipsoidCalibration:
+                           saturated=None, channels: tuple[int, ...] = (MAG_CHANNEL,),
+                           se_lag_samples: int = MAG_SE_LAG_SAMPLES) -> EllipsoidCalibration:
     """Ellipsoid calibration of the trunk magnetometer on every valid sample.
 
     Parameters
@@ -1665,6 +1696,13 @@ def calibrate_magnetometer(mag_counts, *, radius: float = 0.482352, base: Ellips
     saturated : array_like of bool, shape (n,), optional
         Default :func:`magnetometer_saturation`.
     channels : tuple of int
+    se_lag_samples : int, default 400
+        Correlation length of the residuals, samples, for the centre's
+        standard errors (Newey-West, :func:`fit_ellipsoid`): the
+        de-multiplexing and the sensor's slow (1/f) noise correlate
+        neighbouring samples; 400 (2 s at 200 Hz) gives standard errors
+        that match the centre errors seen over simulated seeds (about 3
+        times the independent-sample value).
 
     Returns
     -------
@@ -1694,7 +1732,8 @@ def calibrate_magnetometer(mag_counts, *, radius: float = 0.482352, base: Ellips
     n_sat = int(sat.sum())
     flags = [f"{n_sat} saturated samples excluded"] if n_sat else []
     pts = m[keep][::int(step)]
-    fit = fit_ellipsoid(pts, radius, what="valid magnetometer samples")
+    fit = fit_ellipsoid(pts, radius, what="valid magnetometer samples",
+                        se_lags=max(int(se_lag_samples) // int(step), 0))
     return EllipsoidCalibration(fit=fit, sensor="mag", radius=float(radius), positions=None, points=pts,
                                 residual_before=_norm_rms(pts, base, radius), residual_after=fit.residual_rms,
                                 n_saturated=n_sat, channels=tuple(channels), flags=tuple(flags))
@@ -1994,8 +2033,7 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
             for i, ax in enumerate("xyz"):
                 rows.append(RecoveryRow(f"trunk {what} centre b{ax}", c.b[i], b_eff[i], c.b[i] - b_eff[i], 1.0,
                                         "counts", f"constant {true.b_array[i]:.2f}, with turn-on bias "
-                                                  f"{b_on[i]:.2f}; fit's standard error {c.fit.b_se[i]:.2f} "
-                                                  "(white noise)"))
+                                                  f"{b_on[i]:.2f}; fit's standard error {c.fit.b_se[i]:.2f}"))
             # the sensor's own cross-axis sensitivity C is part of what the ellipsoid calibrates: v = S C m + b
             S_eff = true.S_array @ cross.get(f"trunk_{sensor}", np.eye(3))
             err = magnitude_error_pct(c.S, c.b, S_eff, b_eff, radius)

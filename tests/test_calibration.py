@@ -93,8 +93,11 @@ def trunk_positions_signal(cal=TRUE_TRUNK, n_positions=24, hold_s=1.5, noise=2.0
     return _q(counts_from_ellipsoid(a, cal) + rng.normal(0, noise, a.shape)), dirs
 
 
-def mag_random_motion(cal=TRUE_MAG, n=6000, noise=3.0, seed=3):
-    """A smooth random rotation of a constant field, de-multiplexed counts (n, 3)."""
+def mag_random_motion(cal=TRUE_MAG, n=6000, noise=3.0, seed=3, multiplexed=True):
+    """A smooth random rotation of a constant field, de-multiplexed counts (n, 3) and channel 23.
+
+    ``multiplexed=False``: the counts before multiplexing, and None.
+    """
     rng = np.random.default_rng(seed)
     t = np.arange(n) / FS
     ang = np.cumsum(rng.normal(0, 1, (n, 2)), axis=0)
@@ -102,6 +105,8 @@ def mag_random_motion(cal=TRUE_MAG, n=6000, noise=3.0, seed=3):
     th, ph = ang[:, 0] + 0.5 * t, ang[:, 1] + 1.3 * t
     h = FIELD_G * np.stack([np.cos(th) * np.cos(ph), np.cos(th) * np.sin(ph), np.sin(th)], axis=1)
     raw = counts_from_ellipsoid(h, cal) + rng.normal(0, noise, h.shape)
+    if not multiplexed:
+        return raw, None
     ch23 = multiplex_magnetometer(raw)
     from gaitwatch_lib.recording import demultiplex_magnetometer
     return demultiplex_magnetometer(ch23), ch23
@@ -343,6 +348,24 @@ def test_fit_ellipsoid_degenerate_points():
     d[:, 2] = 0.0  # all in one plane
     with pytest.raises(CalibrationError):
         fit_ellipsoid(counts_from_ellipsoid(d, TRUE_TRUNK), 1.0)
+
+
+def test_ellipsoid_standard_errors_with_correlated_noise():
+    rng = np.random.default_rng(11)
+    clean, _ = mag_random_motion(noise=0.0, multiplexed=False)
+    white = clean + rng.normal(0, 3.0, clean.shape)
+    # slow noise: a moving average over 200 samples (1 s), same per-sample size
+    slow = np.stack([np.convolve(rng.normal(0, 3.0 * np.sqrt(200), clean.shape[0] + 199), np.ones(200) / 200,
+                                 mode="valid") for _ in range(3)], axis=1)
+    f_white = fit_ellipsoid(white, FIELD_G)
+    f_white_hac = fit_ellipsoid(white, FIELD_G, se_lags=400)
+    f_slow = fit_ellipsoid(clean + slow, FIELD_G)
+    f_slow_hac = fit_ellipsoid(clean + slow, FIELD_G, se_lags=400)
+    np.testing.assert_allclose(f_white_hac.b_se, f_white.b_se, rtol=0.5)   # white noise: about the same
+    assert np.all(f_slow_hac.b_se > 4 * f_slow.b_se)                      # slow noise: far larger
+    # and honest: the slow noise's centre error is within 3 of its standard errors, not of the naive ones
+    err = np.abs(f_slow.b - TRUE_MAG.b_array)
+    assert np.all(err < 3 * f_slow_hac.b_se) and np.any(err > 3 * f_slow.b_se)
 
 
 def test_trunk_accelerometer_uses_detected_positions():
