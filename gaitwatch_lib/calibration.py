@@ -1849,6 +1849,9 @@ class RecoveryRow:
     note: str = ""
     #: False for an informative row that does not count towards the verdict
     counted: bool = True
+    #: the calibration's own standard error of ``recovered`` (same unit as ``error`` for absolute
+    #: rows), NaN when it gives none
+    standard_error: float = float("nan")
 
     @property
     def ok(self) -> bool:
@@ -2033,7 +2036,8 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
             for i, ax in enumerate("xyz"):
                 rows.append(RecoveryRow(f"trunk {what} centre b{ax}", c.b[i], b_eff[i], c.b[i] - b_eff[i], 1.0,
                                         "counts", f"constant {true.b_array[i]:.2f}, with turn-on bias "
-                                                  f"{b_on[i]:.2f}; fit's standard error {c.fit.b_se[i]:.2f}"))
+                                                  f"{b_on[i]:.2f}; fit's standard error {c.fit.b_se[i]:.2f}",
+                                        standard_error=float(c.fit.b_se[i])))
             # the sensor's own cross-axis sensitivity C is part of what the ellipsoid calibrates: v = S C m + b
             S_eff = true.S_array @ cross.get(f"trunk_{sensor}", np.eye(3))
             err = magnitude_error_pct(c.S, c.b, S_eff, b_eff, radius)
@@ -2302,17 +2306,27 @@ def evaluate_seeds(seeds: Sequence[int], noise_scale: float = 1.0,
 
 
 def format_seed_summary(by_seed: dict[int, list[RecoveryRow]]) -> str:
-    """One line per row of :func:`evaluate_simulated_calibration` over seeds: worst error and how many passed."""
+    """One line per row of :func:`evaluate_simulated_calibration` over seeds.
+
+    Per row: the worst error and its seed, the RMS error over the seeds,
+    the mean of the calibration's own standard error where it gives one
+    (an honest standard error is close to the RMS error), and how many
+    seeds are within tolerance.
+    """
     seeds = list(by_seed)
     names = [r.quantity for r in by_seed[seeds[0]]]
-    lines = [f"{'quantity':<52} {'tol':>6} {'unit':<6} {'worst error':>11} {'(seed)':>10} {'within':>8}"]
+    lines = [f"{'quantity':<52} {'tol':>6} {'unit':<6} {'worst error':>11} {'(seed)':>10} {'RMS error':>9} "
+             f"{'mean s.e.':>9} {'within':>8}"]
     for i, name in enumerate(names):
         rows = [by_seed[s][i] for s in seeds]
         worst = max(range(len(rows)), key=lambda k: abs(rows[k].error))
         n_ok = sum(r.ok for r in rows)
+        rms = float(np.sqrt(np.mean([r.error ** 2 for r in rows])))
+        se = [r.standard_error for r in rows if np.isfinite(r.standard_error)]
+        se_txt = f"{np.mean(se):9.3f}" if se else f"{'':9}"
         tag = "" if rows[0].counted else " (informative)"
         lines.append(f"{name:<52} {rows[0].tolerance:>6g} {rows[0].unit:<6} {rows[worst].error:>+11.3f} "
-                     f"{seeds[worst]:>10} {n_ok:>4}/{len(rows):<3}{tag}")
+                     f"{seeds[worst]:>10} {rms:9.3f} {se_txt} {n_ok:>4}/{len(rows):<3}{tag}")
     all_ok = [s for s in seeds if all(r.ok for r in by_seed[s] if r.counted)]
     failing = {s: [r.quantity for r in by_seed[s] if r.counted and not r.ok] for s in seeds if s not in all_ok}
     lines.append(f"seeds with every counted row within tolerance: {len(all_ok)} of {len(seeds)}"
