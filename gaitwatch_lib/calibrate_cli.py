@@ -6,6 +6,7 @@ Usage::
     gaitwatch calibrate acc2 FILE --channel N [--json]
     gaitwatch calibrate ellipsoid FILE --channels X,Y,Z [--radius R] [--json]
     gaitwatch calibrate ellipsoid FILE --channels 23 [--radius 0.482352]   (the magnetometer)
+    gaitwatch calibrate ellipsoid FILE --channels 22,21,20 --gyro-channels 19,18,17   (turned by hand)
 
 Every command finds the static periods, positions or turns itself
 (:mod:`gaitwatch_lib.calibration`); sample ranges override that for odd
@@ -20,7 +21,12 @@ as the manual's table 3.2) and ``turns``; ``acc2`` gives ``k``, ``b``
 (``a[g] = k raw + b``) and ``positions``; ``ellipsoid`` gives ``S`` (3x3),
 ``b`` (3), ``positions``, ``residual_before`` and ``residual_after`` (RMS of
 ``|v| - R`` in g or Gauss, before with the base profile, after with the new
-constants). Exit status 2 with a message on bad input.
+constants), ``b_se`` (standard errors of ``b``) and, with ``--gyro-channels``
+(a unit turned by hand, never resting: the fit models the centripetal and
+tangential acceleration of the hand's rotation), ``lever_arm_m``. The
+accelerometer's positions are trimmed to their still core unless
+``--no-trim`` (the lab's intervals whole). Exit status 2 with a message on
+bad input.
 """
 
 from __future__ import annotations
@@ -32,10 +38,10 @@ import sys
 
 import numpy as np
 
-from .calibration import (calibrate_gyro, calibrate_magnetometer, calibrate_trunk_accelerometer,
+from .calibration import (CORE_N_SIGMA, calibrate_gyro, calibrate_magnetometer, calibrate_trunk_accelerometer,
                           calibrate_two_position, check_channel_kind, profile_with_calibrations, recording_date,
                           write_dated_profile)
-from .device_profile import default_profile, load_profile
+from .device_profile import apply_gyro, default_profile, load_profile
 from .errors import GaitWatchError
 from .recording import MAG_CHANNEL, demultiplex_magnetometer, read_recording
 
@@ -65,16 +71,16 @@ def _tolerance(text: str):
     return v
 
 
-def _channels(text: str):
+def _channels(text: str, option: str = "--channels"):
     try:
         ch = [int(v) for v in text.split(",")]
     except ValueError:
-        raise ValueError(f"--channels: {text!r} is not a comma-separated list of channel numbers") from None
-    if ch == [MAG_CHANNEL] or ch == [MAG_CHANNEL] * 3:
+        raise ValueError(f"{option}: {text!r} is not a comma-separated list of channel numbers") from None
+    if option == "--channels" and (ch == [MAG_CHANNEL] or ch == [MAG_CHANNEL] * 3):
         return [MAG_CHANNEL]
     if len(ch) != 3 or MAG_CHANNEL in ch:
-        raise ValueError(f"--channels: {text!r}: give three channels X,Y,Z (e.g. 22,21,20) or 23 for the "
-                         "de-multiplexed magnetometer")
+        example = "22,21,20) or 23 for the de-multiplexed magnetometer" if option == "--channels" else "19,18,17)"
+        raise ValueError(f"{option}: {text!r}: give three channels X,Y,Z (e.g. {example}")
     return ch
 
 
@@ -123,7 +129,29 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--statistic", choices=("mean", "mode"), default="mean",
                    help="value of a position fed to the fit (default mean)")
     e.add_argument("--positions", metavar="A:B,...", help="sample ranges: positions (acc) or samples to use (mag)")
+    e.add_argument("--gyro-channels", metavar="X,Y,Z",
+                   help="accelerometer turned by hand: gyroscope channels in x, y, z order (the accelerometer's "
+                        "axes), converted with the base profile's constants; the fit models the rotation's "
+                        "centripetal acceleration and fits the lever arm")
+    e.add_argument("--no-trim", action="store_true",
+                   help="keep the lab's quasi-static intervals whole (default: trim each to its still core)")
     return p
+
+
+def _gyro_rps(rec, channels: list[int], base, check: bool) -> np.ndarray:
+    """Gyroscope channels (x, y, z order) in rad/s with the profile's constants, (n, 3)."""
+    out = []
+    for c in channels:
+        if check:
+            check_channel_kind(base, c, "gyro", "--gyro-channels")
+        spec = base.spec(c)
+        try:
+            cal = base.gyro[spec.unit][spec.axis]
+        except KeyError:
+            raise ValueError(f"--gyro-channels: channel {c} has no gyroscope calibration in profile "
+                             f"{base.name!r}") from None
+        out.append(np.radians(apply_gyro(rec.channel(c).astype(float), cal)))
+    return np.stack(out, axis=1)
 
 
 def _fmt(x) -> str:
@@ -173,6 +201,8 @@ def run(args) -> dict:
             update = dict(acc={(spec.unit, spec.axis): res})
     else:
         chans = _channels(args.channels)
+        if chans == [MAG_CHANNEL] and args.gyro_channels:
+            raise ValueError("--gyro-channels: only for an accelerometer (the magnetometer feels no acceleration)")
         if chans == [MAG_CHANNEL]:
             if check:
                 check_channel_kind(base, MAG_CHANNEL, "mag", "the magnetometer ellipsoid")
@@ -186,10 +216,15 @@ def run(args) -> dict:
                     check_channel_kind(base, c, "acc", "the accelerometer ellipsoid")
             radius = args.radius if args.radius is not None else 1.0
             v = np.stack([rec.channel(c) for c in chans], axis=1).astype(float)
+            gyro = None
+            if args.gyro_channels:
+                gch = [int(x) for x in _channels(args.gyro_channels, "--gyro-channels")]
+                gyro = _gyro_rps(rec, gch, base, check)
             res = calibrate_trunk_accelerometer(v, rec.fs_hz, radius=radius, base=base.trunk_acc,
                                                 tolerance=args.tolerance, min_duration_s=args.min_duration,
                                                 statistic=args.statistic, channels=tuple(chans),
-                                                position_ranges=_ranges(args.positions, "--positions"))
+                                                position_ranges=_ranges(args.positions, "--positions"),
+                                                gyro_rps=gyro, core_n_sigma=None if args.no_trim else CORE_N_SIGMA)
             update = dict(trunk_acc=res)
         out = res.to_dict()
     out["file"] = str(args.file)
@@ -222,6 +257,11 @@ def _print_text(out: dict) -> None:
         for row in S:
             print("  S  " + "  ".join(f"{v:12.6g}" for v in row))
         print("  b  " + "  ".join(f"{v:12.6g}" for v in out["b"]))
+        if out.get("b_se") is not None:
+            print("  +- " + "  ".join(f"{_fmt(v):>12}" for v in out["b_se"]) + "  (standard errors of b)")
+        if out.get("lever_arm_m") is not None:
+            print("  lever arm (m) " + "  ".join(f"{v:+.4f}" for v in out["lever_arm_m"])
+                  + "  (from the centre of the hand's rotation)")
         print(f"  {out['n_points']} points; residual of |v| - R: before {_fmt(out['residual_before'])}, "
               f"after {_fmt(out['residual_after'])} ({_fmt(out['residual_after_pct'])} % of R)")
     for f in out.get("flags", []):

@@ -10,8 +10,9 @@ from gaitwatch_lib.cli import main as gaitwatch_main
 from gaitwatch_lib.device_profile import LinearCal, default_profile, load_profile
 from gaitwatch_lib.recording import write_gaitwatch_mat
 
-from test_calibration import (FIELD_G, TRUE_ACC_X, TRUE_GYRO, TRUE_MAG, TRUE_TRUNK, acc2_positions_signal,
-                              gyro_turns_signal, mag_random_motion, recording_with, trunk_positions_signal)
+from test_calibration import (FIELD_G, TRUE_ACC_X, TRUE_GYRO, TRUE_MAG, TRUE_TRUNK, _q, acc2_positions_signal,
+                              gyro_turns_signal, hand_held_rotation, mag_random_motion, recording_with,
+                              trunk_positions_signal)
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +71,34 @@ def test_ellipsoid_json_trunk_accelerometer(files, capsys):
     assert np.array(out["S"]).shape == (3, 3)
     assert len(out["positions"]) == 24
     assert out["residual_after"] < out["residual_before"]
+
+
+def test_ellipsoid_turned_by_hand_with_gyro_channels(tmp_path, capsys):
+    from gaitwatch_lib.device_profile import counts_from_ellipsoid, counts_from_gyro
+
+    base = default_profile()
+    r = np.array([0.09, -0.01, 0.02])
+    w, f_b, _ = hand_held_rotation(r)
+    acc = _q(counts_from_ellipsoid(-f_b / 9.80665, TRUE_TRUNK))      # gravity-positive reading
+    chans = {22: acc[:, 0], 21: acc[:, 1], 20: acc[:, 2]}
+    for ch, ax in ((19, 0), (18, 1), (17, 2)):
+        spec = base.spec(ch)
+        chans[ch] = _q(counts_from_gyro(np.degrees(w[:, ax]), base.gyro[spec.unit][spec.axis]))
+    path = write_gaitwatch_mat(recording_with(chans), tmp_path / "hand.mat")
+    common = ["ellipsoid", str(path), "--channels", "22,21,20", "--tolerance", "30", "--min-duration", "0.05"]
+    held = _json(capsys, common + ["--gyro-channels", "19,18,17", "--json"])
+    plain = _json(capsys, common + ["--json"])
+    np.testing.assert_allclose(held["lever_arm_m"], r, atol=0.01)
+    assert np.max(np.abs(np.array(held["b"]) - TRUE_TRUNK.b_array)) < 1.0
+    assert np.max(np.abs(np.array(plain["b"]) - TRUE_TRUNK.b_array)) > 1.0 and plain["lever_arm_m"] is None
+    assert len(held["b_se"]) == 3
+    assert main(common + ["--gyro-channels", "19,18,17"]) == 0
+    assert "lever arm (m)" in capsys.readouterr().out
+    # the wrong kind of channel, and the magnetometer, are refused with the option named
+    assert main(common + ["--gyro-channels", "22,21,20"]) == 2
+    assert "--gyro-channels" in capsys.readouterr().err
+    assert main(["ellipsoid", str(path), "--channels", "23", "--gyro-channels", "19,18,17"]) == 2
+    assert "only for an accelerometer" in capsys.readouterr().err
 
 
 def test_ellipsoid_json_magnetometer_channel_23(files, capsys):
