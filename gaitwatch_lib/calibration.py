@@ -1701,8 +1701,11 @@ def calibrate_magnetometer(mag_counts, *, radius: float = 0.482352, base: Ellips
         standard errors (Newey-West, :func:`fit_ellipsoid`): the
         de-multiplexing and the sensor's slow (1/f) noise correlate
         neighbouring samples; 400 (2 s at 200 Hz) gives standard errors
-        that match the centre errors seen over simulated seeds (about 3
-        times the independent-sample value).
+        that match the spread of the centre about what the recording holds
+        over simulated seeds (about 3 times the independent-sample value;
+        ``python -m gaitwatch_lib.calibration --seeds 1-20``). Noise slower
+        than the recording is an offset to any fit and no standard error
+        can show it.
 
     Returns
     -------
@@ -1852,6 +1855,9 @@ class RecoveryRow:
     #: the calibration's own standard error of ``recovered`` (same unit as ``error`` for absolute
     #: rows), NaN when it gives none
     standard_error: float = float("nan")
+    #: for a bias or centre, the error against what the samples used can reveal at best (the true
+    #: value plus the mean of the sensor's noise over them); NaN otherwise
+    error_vs_recording: float = float("nan")
 
     @property
     def ok(self) -> bool:
@@ -1968,11 +1974,14 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     Notes
     -----
     "True" is the simulated device's constant (:func:`~gaitwatch_lib.simulate.true_device_profile`)
-    plus, for the biases and centres, the sensor's own simulated turn-on
-    bias during the recording (``b + k * bias`` for a gyroscope, ``b + S
-    bias`` for the triaxial sensors): a calibration measures the bias the
-    sensor has that day, which is what it should recover. The bare
-    constant is given in the row's note.
+    plus, for the biases and centres, the sensor's own simulated bias
+    (turn-on bias and random walk) averaged over the samples the
+    calibration used (``b + k * bias`` for a gyroscope, ``b - bias`` for a
+    biaxial axis, ``b + S bias`` for the triaxial sensors): a calibration
+    measures the bias the sensor has that day, which is what it should
+    recover. Noise is not bias: the mean of the white and flicker noise
+    over those samples, which no estimator can tell from bias, counts as
+    error; the row's note gives it (and the bare constant).
     """
     from .axes import IdentificationTrial, identify_axes
     from .simulate import manoeuvres as sim
@@ -1997,22 +2006,23 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
             c = calibrate_gyro_recording(rec, unit, axis, base)
             t = dev.gyro[unit][axis]
             ai = "xyz".index(axis)
+            # the day's bias: the constant plus the sensor's turn-on bias and random walk over the rests
             b_on = t.b + t.k * _static_mean(truth["gyro_bias_dps"][unit], c.static_intervals, ai)
-            # what the rests reveal: the constant plus the sensor's mean error over them (bias and the
-            # mean of its slow, flicker noise, which over a rest is indistinguishable from bias)
-            b_eff = t.b + t.k * _static_mean(errors[(unit, "gyro")], c.static_intervals, ai)
+            # what the rests can reveal at best: that plus the mean of the noise over them (flicker noise
+            # slower than the rests is indistinguishable from bias), for the note
+            b_rec = t.b + t.k * _static_mean(errors[(unit, "gyro")], c.static_intervals, ai)
             rows.append(RecoveryRow(f"{unit} gyro {axis} scale k", c.scale, t.k, 100 * (c.scale / t.k - 1), 0.5,
                                     "%", f"{c.n_turns} turns, spread {c.scale_spread_pct:.2f} %"))
-            rows.append(RecoveryRow(f"{unit} gyro {axis} bias b", c.bias, b_eff, c.bias - b_eff, 2.0, "counts",
-                                    f"constant {t.b:.1f}, with the bias {b_on:.1f} ({c.bias - b_on:+.2f}), "
-                                    f"with the noise's mean {b_eff:.1f}"))
+            rows.append(RecoveryRow(f"{unit} gyro {axis} bias b", c.bias, b_on, c.bias - b_on, 2.0, "counts",
+                                    f"constant {t.b:.1f}; the noise's mean over the rests {b_rec - b_on:+.2f}",
+                                    error_vs_recording=float(c.bias - b_rec)))
         elif sensor == "acc" and unit != "trunk":
             r = calibrate_biaxial_unit(rec, unit, base)
             for ax in "xz":
                 c, t = getattr(r, ax), dev.acc[unit][ax]
                 # a = k raw + b reads a + bias with the constant b: the day's offset is b - bias
                 used = [c.positions.intervals[c.plus_index], c.positions.intervals[c.minus_index]]
-                b_eff = t.b - _static_mean(errors[(unit, "acc")], used, "xyz".index(ax))
+                b_eff = t.b - _static_mean(truth["acc_bias_g"][unit], used, "xyz".index(ax))
                 rows.append(RecoveryRow(f"{unit} acc {ax} k", c.k, t.k, 100 * (c.k / t.k - 1), 0.5, "%",
                                         f"{c.positions.n_positions} positions"))
                 rows.append(RecoveryRow(f"{unit} acc {ax} b", c.b, b_eff, 100 * (c.b / b_eff - 1), 0.5, "%",
@@ -2028,19 +2038,21 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
                 true = dev.trunk_mag
                 radius = base.local_field_gauss
             used = c.positions.intervals if c.positions else []
+            # the day's offset: the constant plus the sensor's turn-on bias over the samples the fit used
             b_on = true.b_array + true.S_array @ _static_mean(biases[("trunk", sensor)], used)
-            # what the recording can reveal: the constant plus the sensor's mean error (turn-on bias and the
-            # mean of its low-frequency noise) over the samples the fit used
-            b_eff = true.b_array + true.S_array @ _static_mean(errors[("trunk", sensor)], used)
+            # and what those samples can reveal at best: plus the mean of the noise over them, for the note
+            b_rec = true.b_array + true.S_array @ _static_mean(errors[("trunk", sensor)], used)
             what = "accelerometer" if sensor == "acc" else "magnetometer"
             for i, ax in enumerate("xyz"):
-                rows.append(RecoveryRow(f"trunk {what} centre b{ax}", c.b[i], b_eff[i], c.b[i] - b_eff[i], 1.0,
-                                        "counts", f"constant {true.b_array[i]:.2f}, with turn-on bias "
-                                                  f"{b_on[i]:.2f}; fit's standard error {c.fit.b_se[i]:.2f}",
-                                        standard_error=float(c.fit.b_se[i])))
+                rows.append(RecoveryRow(f"trunk {what} centre b{ax}", c.b[i], b_on[i], c.b[i] - b_on[i], 1.0,
+                                        "counts", f"constant {true.b_array[i]:.2f}; the noise's mean "
+                                                  f"{b_rec[i] - b_on[i]:+.2f}; fit's standard error "
+                                                  f"{c.fit.b_se[i]:.2f}",
+                                        standard_error=float(c.fit.b_se[i]),
+                                        error_vs_recording=float(c.b[i] - b_rec[i])))
             # the sensor's own cross-axis sensitivity C is part of what the ellipsoid calibrates: v = S C m + b
             S_eff = true.S_array @ cross.get(f"trunk_{sensor}", np.eye(3))
-            err = magnitude_error_pct(c.S, c.b, S_eff, b_eff, radius)
+            err = magnitude_error_pct(c.S, c.b, S_eff, b_on, radius)
             if sensor == "acc":
                 # the manual's figure 3.3: the calibrated positions on the unit sphere
                 at = np.linalg.norm(np.linalg.solve(c.S, (c.points - c.b).T).T, axis=1) - 1.0
@@ -2311,12 +2323,15 @@ def format_seed_summary(by_seed: dict[int, list[RecoveryRow]]) -> str:
     Per row: the worst error and its seed, the RMS error over the seeds,
     the mean of the calibration's own standard error where it gives one
     (an honest standard error is close to the RMS error), and how many
-    seeds are within tolerance.
+    seeds are within tolerance; for biases and centres also the worst error
+    against what the samples used can reveal at best (true value plus the
+    mean of the sensor's noise over them), which separates the estimator's
+    error from the noise's.
     """
     seeds = list(by_seed)
     names = [r.quantity for r in by_seed[seeds[0]]]
     lines = [f"{'quantity':<52} {'tol':>6} {'unit':<6} {'worst error':>11} {'(seed)':>10} {'RMS error':>9} "
-             f"{'mean s.e.':>9} {'within':>8}"]
+             f"{'mean s.e.':>9} {'within':>8} | vs recording: {'RMS':>6} {'worst':>7} {'within':>6}"]
     for i, name in enumerate(names):
         rows = [by_seed[s][i] for s in seeds]
         worst = max(range(len(rows)), key=lambda k: abs(rows[k].error))
@@ -2324,9 +2339,15 @@ def format_seed_summary(by_seed: dict[int, list[RecoveryRow]]) -> str:
         rms = float(np.sqrt(np.mean([r.error ** 2 for r in rows])))
         se = [r.standard_error for r in rows if np.isfinite(r.standard_error)]
         se_txt = f"{np.mean(se):9.3f}" if se else f"{'':9}"
+        rec = [r.error_vs_recording for r in rows if np.isfinite(r.error_vs_recording)]
+        rec_txt = ""
+        if rec:
+            w = max(rec, key=abs)
+            rec_txt = (f" | {'':13} {np.sqrt(np.mean(np.square(rec))):6.3f} {w:>+7.3f} "
+                       f"{sum(abs(e) <= rows[0].tolerance for e in rec):>3}/{len(rec):<3}")
         tag = "" if rows[0].counted else " (informative)"
         lines.append(f"{name:<52} {rows[0].tolerance:>6g} {rows[0].unit:<6} {rows[worst].error:>+11.3f} "
-                     f"{seeds[worst]:>10} {rms:9.3f} {se_txt} {n_ok:>4}/{len(rows):<3}{tag}")
+                     f"{seeds[worst]:>10} {rms:9.3f} {se_txt} {n_ok:>4}/{len(rows):<3}{rec_txt}{tag}")
     all_ok = [s for s in seeds if all(r.ok for r in by_seed[s] if r.counted)]
     failing = {s: [r.quantity for r in by_seed[s] if r.counted and not r.ok] for s in seeds if s not in all_ok}
     lines.append(f"seeds with every counted row within tolerance: {len(all_ok)} of {len(seeds)}"
