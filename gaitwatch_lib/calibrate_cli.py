@@ -138,12 +138,35 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_axis_order(base, channels: list[int], option: str) -> None:
+    """The channels must be one unit's x, y and z, in that order (the fit's S and b are in that order)."""
+    specs = [base.spec(c) for c in channels]
+    units = {sp.unit for sp in specs}
+    if len(units) != 1 or [sp.axis for sp in specs] != ["x", "y", "z"]:
+        got = ", ".join(f"{c} = {sp.unit} {sp.sensor} {sp.axis}" for c, sp in zip(channels, specs))
+        want = {u: ",".join(str(base.channel_of(u, specs[0].sensor, a)) for a in "xyz")
+                for u in sorted(units) if all(_has(base, u, specs[0].sensor, a) for a in "xyz")}
+        hint = "; ".join(f"{u}: {v}" for u, v in want.items()) or "a triaxial unit's x, y, z channels"
+        raise ValueError(f"{option} {','.join(map(str, channels))}: give one unit's x, y, z channels in that "
+                         f"order (profile {base.name!r}: {got}); e.g. {hint} (or --no-check-kind)")
+
+
+def _has(base, unit: str, sensor: str, axis: str) -> bool:
+    try:
+        base.channel_of(unit, sensor, axis)
+    except KeyError:
+        return False
+    return True
+
+
 def _gyro_rps(rec, channels: list[int], base, check: bool) -> np.ndarray:
     """Gyroscope channels (x, y, z order) in rad/s with the profile's constants, (n, 3)."""
     out = []
-    for c in channels:
-        if check:
+    if check:
+        for c in channels:
             check_channel_kind(base, c, "gyro", "--gyro-channels")
+        _check_axis_order(base, channels, "--gyro-channels")
+    for c in channels:
         spec = base.spec(c)
         try:
             cal = base.gyro[spec.unit][spec.axis]
@@ -214,12 +237,17 @@ def run(args) -> dict:
             if check:
                 for c in chans:
                     check_channel_kind(base, c, "acc", "the accelerometer ellipsoid")
+                _check_axis_order(base, chans, "--channels")
             radius = args.radius if args.radius is not None else 1.0
             v = np.stack([rec.channel(c) for c in chans], axis=1).astype(float)
             gyro = None
             if args.gyro_channels:
                 gch = [int(x) for x in _channels(args.gyro_channels, "--gyro-channels")]
                 gyro = _gyro_rps(rec, gch, base, check)
+                if check and base.spec(gch[0]).unit != base.spec(chans[0]).unit:
+                    raise ValueError(f"--gyro-channels {args.gyro_channels}: the {base.spec(gch[0]).unit} "
+                                     f"gyroscope, but --channels {args.channels} is the "
+                                     f"{base.spec(chans[0]).unit} accelerometer; give the same unit's")
             res = calibrate_trunk_accelerometer(v, rec.fs_hz, radius=radius, base=base.trunk_acc,
                                                 tolerance=args.tolerance, min_duration_s=args.min_duration,
                                                 statistic=args.statistic, channels=tuple(chans),

@@ -72,6 +72,9 @@ AUTO_CAP_G = 0.25
 #: Still-core trimming of the accelerometer's positions, noise sigma (see
 #: :func:`calibrate_trunk_accelerometer`).
 CORE_N_SIGMA = 3.0
+#: A recovered scale further than this from the base profile's is flagged (the wrong recording or
+#: axis gives a plausible-looking wrong answer; real units differ from the manual's by a few percent).
+MAX_SCALE_CHANGE = 0.15
 #: Correlation length of the magnetometer's residuals for its standard errors, samples (2 s at 200 Hz).
 MAG_SE_LAG_SAMPLES = 400
 #: Largest automatic detector tolerance of a gyroscope, deg/s.
@@ -718,6 +721,10 @@ def calibrate_gyro(raw, fs_hz: float, *, sense: int | None = None, channel: int 
     spread = float(100 * np.std(scales) / abs(k)) if scales.size > 1 else float("nan")
     if len(kept) < MIN_RECOMMENDED_TURNS:
         flags.append(f"only {len(kept)} positive turns used; the manual asks for at least {MIN_RECOMMENDED_TURNS}")
+    if base_cal is not None and abs(k / base_cal.k - 1.0) > MAX_SCALE_CHANGE:
+        flags.append(f"scale {k:.3f} counts per deg/s is {100 * (k / base_cal.k - 1):+.0f} % from the base "
+                     f"profile's {base_cal.k:.3f}: is this the calibration-device recording of this axis, "
+                     f"with {turn_angle_deg:g}-degree turns?")
     return GyroCalibration(bias=float(bias), scale=k, sense=int(sense), static_intervals=tuple(static_iv),
                            turns=tuple(kept), turn_scales=scales, rejected_turns=tuple(sorted(rejected)),
                            n_negative_turns=len(neg), noise_counts=noise, n_saturated=n_sat,
@@ -817,7 +824,8 @@ def calibrate_two_position(raw, fs_hz: float, *, channel: int | None = None,
                            tolerance_counts="auto", min_duration_s: float = 1.0,
                            min_separation_counts: float | None = None, statistic: str = "mean",
                            position_ranges: Sequence[tuple[int, int]] | None = None,
-                           min_span_fraction: float = 0.5) -> TwoPositionCalibration:
+                           min_span_fraction: float = 0.75,
+                           max_level_error_g: float = 0.3) -> TwoPositionCalibration:
     """Two-position calibration of one biaxial accelerometer axis.
 
     Parameters
@@ -832,9 +840,12 @@ def calibrate_two_position(raw, fs_hz: float, *, channel: int | None = None,
     profile : DeviceProfile, optional
         Base profile (default: the manual's when ``channel`` is given).
     check_kind : bool, default True
-        Refuse a channel the profile maps to another sensor, and positions
-        that span less than ``min_span_fraction`` of the base profile's
-        2 g (as a gyroscope's rests would).
+        Refuse a channel the profile maps to another sensor, positions that
+        span less than ``min_span_fraction`` of the base profile's 2 g (as a
+        gyroscope's rests would), and positions that the base profile does
+        not read as +1 g and -1 g within ``max_level_error_g`` (an axis
+        that was never turned over, e.g. 0 g and +1 g, would give twice the
+        true ``k``).
     tolerance_counts : float or "auto", default "auto"
         Detector tolerance, counts; ``"auto"``: ``max(30, 8 sigma)`` from the
         channel's noise (:func:`resolve_tolerance`; a hand-held unit's tremor
@@ -850,8 +861,10 @@ def calibrate_two_position(raw, fs_hz: float, *, channel: int | None = None,
         by tenths of a percent).
     position_ranges : sequence of (int, int), optional
         Manual override: sample ranges of the static positions.
-    min_span_fraction : float, default 0.5
+    min_span_fraction : float, default 0.75
         See ``check_kind``.
+    max_level_error_g : float, default 0.3
+        See ``check_kind``, g.
 
     Returns
     -------
@@ -860,8 +873,9 @@ def calibrate_two_position(raw, fs_hz: float, *, channel: int | None = None,
     Raises
     ------
     CalibrationError
-        Fewer than 2 distinct positions (says how many were found), or the
-        channel is not an accelerometer.
+        Fewer than 2 distinct positions (says how many were found), the
+        channel is not an accelerometer, or (``check_kind``) its positions
+        are not +1 g and -1 g by the base profile.
 
     Notes
     -----
@@ -908,11 +922,21 @@ def calibrate_two_position(raw, fs_hz: float, *, channel: int | None = None,
                 f"this {spec.unit} accelerometer {spec.axis} axis should span about {expect:.0f} counts "
                 f"(base profile); is it a gyroscope, or were both positions recorded? "
                 "(pass check_kind=False, or --no-check-kind, to calibrate anyway)")
+        lv_p, lv_a = base.k * p + base.b, base.k * a + base.b
+        if abs(lv_p - 1.0) > max_level_error_g or abs(lv_a + 1.0) > max_level_error_g:
+            raise CalibrationError(
+                f"{where}: the base profile reads its two static positions as {lv_p:+.2f} g and {lv_a:+.2f} g; "
+                f"a two-position calibration needs the axis parallel (+1 g) and anti-parallel (-1 g) to "
+                f"gravity (within {max_level_error_g:g} g): was the axis turned over? "
+                "(pass check_kind=False, or --no-check-kind, to calibrate anyway)")
     k, b = two_position_constants(p, a)
     after = float(np.sqrt(np.mean([(k * p + b - 1.0) ** 2, (k * a + b + 1.0) ** 2])))
     before = float("nan")
     if base is not None:
         before = float(np.sqrt(np.mean([(base.k * p + base.b - 1.0) ** 2, (base.k * a + base.b + 1.0) ** 2])))
+        if abs(k / base.k - 1.0) > MAX_SCALE_CHANGE:
+            flags.append(f"k = {k:.4g} g per count is {100 * (k / base.k - 1):+.0f} % from the base profile's "
+                         f"{base.k:.4g}")
     return TwoPositionCalibration(k=k, b=b, plus_counts=float(p), minus_counts=float(a), positions=pos,
                                   plus_index=ip, minus_index=ia, residual_before_g=before,
                                   residual_after_g=after, n_saturated=n_sat, channel=channel,
@@ -1301,7 +1325,7 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
 
     (same zero set, ``e \\approx -2 |m|^2 r`` near the solution), minimised
     by Levenberg-Marquardt (:func:`scipy.optimize.least_squares`,
-    ``method="lm"``). The initial ``S0 = |m| M^{-1/2}`` and ``b0 = c`` come
+    ``method="lm"``). The initial ``S0 = M^{-1/2} / |m|`` and ``b0 = c`` come
     from the algebraic fit ``(v - c)^T M (v - c) = 1``. With ``rigid_body``
     the norm is taken of ``S^{-1}(v_i - b) - K_i r`` (starting from
     ``r = 0``).
@@ -1358,7 +1382,7 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
                 raise CalibrationError(
                     f"the {n} {what} do not determine an ellipsoid (they lie on a lower-dimensional set: "
                     f"relative singular value {sv[-1]:.1e}); cover more orientations")
-            S0 = radius * _sqrt_spd(np.linalg.inv(M))
+            S0 = _sqrt_spd(np.linalg.inv(M)) / radius  # (v - b)^T S^-2 (v - b) = |m|^2
             b0 = c
     else:
         S0, b0 = (np.asarray(a, dtype=float) for a in initial)
@@ -1525,6 +1549,18 @@ class EllipsoidCalibration:
         return d
 
 
+def _scale_change_flags(S, base: EllipsoidCal | None) -> list[str]:
+    if base is None:
+        return []
+    ratio = np.diag(S) / np.diag(base.S_array)
+    off = np.abs(ratio - 1.0) > MAX_SCALE_CHANGE
+    if not off.any():
+        return []
+    return [f"scales {np.round(np.diag(S), 2).tolist()} differ from the base profile's "
+            f"{np.round(np.diag(base.S_array), 2).tolist()} by up to {100 * np.max(np.abs(ratio - 1)):.0f} %: "
+            "the right channels and radius (1 g, or the local field in Gauss)?"]
+
+
 def _norm_rms(points, cal: EllipsoidCal | None, radius: float) -> float:
     if cal is None:
         return float("nan")
@@ -1646,8 +1682,11 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
     fit = fit_ellipsoid(pts, radius, min_points=min_positions, rigid_body=K,
                         what=f"distinct quasi-static positions ({pos.n_candidates} intervals before the "
                              "distinctness filter)")
-    if pos.n_positions < 2 * ELLIPSOID_N_PARAMS:
-        flags.append(f"only {pos.n_positions} positions; 18 or more make the fit robust")
+    n_params = ELLIPSOID_N_PARAMS + (3 if K is not None else 0)
+    if pos.n_positions < n_params + 3:
+        flags.append(f"only {pos.n_positions} positions for {n_params} parameters: little redundancy, see the "
+                     "offsets' standard errors (b_se)")
+    flags += _scale_change_flags(fit.S, base)
     return EllipsoidCalibration(fit=fit, sensor="acc", radius=float(radius), positions=pos, points=pts,
                                 residual_before=_norm_rms(pts, base, radius),
                                 residual_after=fit.residual_rms, n_saturated=n_sat,
@@ -1737,6 +1776,7 @@ def calibrate_magnetometer(mag_counts, *, radius: float = 0.482352, base: Ellips
     pts = m[keep][::int(step)]
     fit = fit_ellipsoid(pts, radius, what="valid magnetometer samples",
                         se_lags=max(int(se_lag_samples) // int(step), 0))
+    flags += _scale_change_flags(fit.S, base)
     return EllipsoidCalibration(fit=fit, sensor="mag", radius=float(radius), positions=None, points=pts,
                                 residual_before=_norm_rms(pts, base, radius), residual_after=fit.residual_rms,
                                 n_saturated=n_sat, channels=tuple(channels), flags=tuple(flags))

@@ -101,6 +101,19 @@ def test_ellipsoid_turned_by_hand_with_gyro_channels(tmp_path, capsys):
     assert "only for an accelerometer" in capsys.readouterr().err
 
 
+def test_ellipsoid_refuses_channels_out_of_axis_order(files, capsys):
+    # 20,21,22 is the trunk's z, y, x: the fit's S and b would be written into the profile axis-swapped
+    assert main(["ellipsoid", str(files["trunk"]), "--channels", "20,21,22"]) == 2
+    err = capsys.readouterr().err
+    assert "give one unit's x, y, z channels in that order" in err and "20 = trunk acc z" in err
+    assert "trunk: 22,21,20" in err
+    # three leg accelerometer channels are no triaxial unit
+    assert main(["ellipsoid", str(files["trunk"]), "--channels", "2,3,8"]) == 2
+    assert "give one unit's x, y, z channels" in capsys.readouterr().err
+    # the check can be switched off for an unusual wiring
+    assert main(["ellipsoid", str(files["trunk"]), "--channels", "20,21,22", "--no-check-kind", "--json"]) == 0
+
+
 def test_ellipsoid_json_magnetometer_channel_23(files, capsys):
     out = _json(capsys, ["ellipsoid", str(files["mag"]), "--channels", "23", "--radius", str(FIELD_G), "--json"])
     np.testing.assert_allclose(out["b"], TRUE_MAG.b_array, atol=1.0)

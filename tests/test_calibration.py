@@ -263,6 +263,21 @@ def test_gyro_local_turn_bias_follows_a_drift():
 # Two-position (biaxial) accelerometer
 # --------------------------------------------------------------------------
 
+def test_scales_far_from_the_base_profile_are_flagged():
+    # a wrong turn angle (or the wrong recording) gives a plausible-looking scale: flagged, not silent
+    raw, _ = gyro_turns_signal()
+    ok = calibrate_gyro(raw, FS, channel=7)
+    wrong = calibrate_gyro(raw, FS, channel=7, turn_angle_deg=90.0)
+    assert not any("from the base profile" in f for f in ok.flags)
+    assert any("+102 % from the base profile's" in f for f in wrong.flags)
+    # the ellipsoid against the wrong reference radius
+    trunk, _ = trunk_positions_signal()
+    cal = calibrate_trunk_accelerometer(trunk, FS, radius=2.0, base=default_profile().trunk_acc)
+    assert any("differ from the base profile's" in f for f in cal.flags)
+    assert not any("differ from the base profile's" in f
+                   for f in calibrate_trunk_accelerometer(trunk, FS, base=default_profile().trunk_acc).flags)
+
+
 def test_two_position_constants_match_table_3_1():
     k, b = two_position_constants((1 + 5.59) / 4.45e-4, (-1 + 5.59) / 4.45e-4)
     assert k == pytest.approx(4.45e-4) and b == pytest.approx(-5.59)
@@ -300,6 +315,17 @@ def test_two_position_refuses_a_gyro_channel():
         calibrate_two_position(small, FS, channel=9)
 
 
+def test_two_position_refuses_an_axis_never_turned_over():
+    # 0 g and +1 g (1 g apart) would give twice the true k without the check
+    one_sided = acc2_positions_signal(levels_g=(1.0, 0.0, 1.0, 0.0))
+    with pytest.raises(CalibrationError, match=r"reads its two static positions as \+0.99 g and -0.01 g.*turned over"):
+        calibrate_two_position(one_sided, FS, channel=9, min_span_fraction=0.4)
+    with pytest.raises(CalibrationError, match="span only"):
+        calibrate_two_position(one_sided, FS, channel=9)
+    c = calibrate_two_position(one_sided, FS, channel=9, check_kind=False)
+    assert c.k == pytest.approx(2 * TRUE_ACC_X.k, rel=0.01)       # what the check prevents
+
+
 def test_biaxial_unit_joint_norm_check():
     x = acc2_positions_signal(TRUE_ACC_X, levels_g=(0.0, 0.0, 1.0, -1.0), seed=4)
     z = acc2_positions_signal(TRUE_ACC_Z, levels_g=(1.0, -1.0, 0.0, 0.0), seed=5)
@@ -333,6 +359,12 @@ def test_fit_ellipsoid_radius_is_configurable():
     v = counts_from_ellipsoid(m, TRUE_MAG)
     fit = fit_ellipsoid(v, FIELD_G)
     np.testing.assert_allclose(fit.S, TRUE_MAG.S_array, rtol=1e-7, atol=1e-5)
+    # the same points against other reference magnitudes: S scales as 1 / radius (the initial guess too:
+    # it was once radius * M^-1/2, which failed to converge for radii far from 1)
+    for radius in (2.0, 9.81, 0.05):
+        other = fit_ellipsoid(v, radius)
+        np.testing.assert_allclose(other.S, TRUE_MAG.S_array * FIELD_G / radius, rtol=1e-6)
+        np.testing.assert_allclose(other.b, TRUE_MAG.b_array, atol=1e-4)
     with pytest.raises(ValueError, match="radius"):
         fit_ellipsoid(v, 0.0)
 
