@@ -110,6 +110,8 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--min-static", type=float, default=1.0, help="shortest static period, s (default 1)")
     g.add_argument("--static", metavar="START:STOP", help="sample range of the static period (override)")
     g.add_argument("--turns", metavar="A:B,...", help="sample ranges of the positive turns (override)")
+    g.add_argument("--no-check-signal", action="store_true",
+                   help="calibrate even if the signal does not look like a gyroscope's (rests at different levels)")
     g.add_argument("--lab", action="store_true",
                    help="the lab's procedure: bias = mode of the static period, one bias for every turn "
                         "(default: clipped mean of every rest, each turn against the bias of its own rests)")
@@ -201,7 +203,8 @@ def run(args) -> dict:
     check = not args.no_check_kind
     if args.kind == "gyro":
         res = calibrate_gyro(rec.channel(args.channel), rec.fs_hz, sense=args.sense, channel=args.channel,
-                             profile=base, check_kind=check, turn_angle_deg=args.turn_angle,
+                             profile=base, check_kind=check, check_signal=not args.no_check_signal,
+                             turn_angle_deg=args.turn_angle,
                              tolerance_counts=args.tolerance, min_static_s=args.min_static,
                              static_range=(_ranges(args.static, "--static") or [None])[0],
                              turn_ranges=_ranges(args.turns, "--turns"),
@@ -305,7 +308,7 @@ def main(argv=None) -> int:
         out = run(args)
     except (GaitWatchError, ValueError, KeyError, FileNotFoundError, FileExistsError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"gaitwatch calibrate {args.kind}: error: {msg}", file=sys.stderr)
+        print(f"gaitwatch calibrate {args.kind}: {args.file}: error: {msg}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(_clean(out)))

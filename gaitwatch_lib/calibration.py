@@ -608,7 +608,7 @@ def calibrate_gyro(raw, fs_hz: float, *, sense: int | None = None, channel: int 
     # -- static periods: the long one(s) before the turns (needed), and every rest between turns
     rests: list[tuple[int, int]] = []
     if static_range is not None:
-        st = positions_from_ranges(u, [static_range], valid=valid)
+        st = positions_from_ranges(u, [static_range], valid=valid, name="static_range (--static)")
         static_iv = st.intervals
     else:
         cap = AUTO_CAP_DPS * abs(base_cal.k) if base_cal is not None else None
@@ -619,7 +619,8 @@ def calibrate_gyro(raw, fs_hz: float, *, sense: int | None = None, channel: int 
             raise CalibrationError(
                 f"{where}: no static period found: no stretch of {min_static_s:g} s "
                 f"({int(np.ceil(min_static_s * fs_hz))} samples) stays within {tol:.0f} counts; "
-                "record the unit at rest before turning it, or pass static_range=(start, stop)")
+                "record the unit at rest before turning it, or pass static_range=(start, stop) "
+                "(--static START:STOP)")
         # the static periods must share one level; an accelerometer rests at several
         longest = int(np.argmax(st.lengths))
         level = st.modes[longest, 0]
@@ -631,8 +632,8 @@ def calibrate_gyro(raw, fs_hz: float, *, sense: int | None = None, channel: int 
                 raise CalibrationError(
                     f"{where}: does not look like a gyroscope: its {st.n_positions} static periods rest at "
                     f"levels {levels} counts, spread over {np.ptp(st.modes[:, 0]):.0f} counts (> "
-                    f"{spread_lim:g}); a gyroscope returns to its bias after every turn, an accelerometer "
-                    "does not (pass check_signal=False to calibrate anyway)")
+                    f"{spread_lim:.0f}); a gyroscope returns to its bias after every turn, an accelerometer "
+                    "does not (pass check_signal=False, or --no-check-signal, to calibrate anyway)")
             flags.append(f"{int(far.sum())} static periods far from the longest one's level left out")
         static_iv = tuple(iv for iv, f in zip(st.intervals, far) if not f)
         # every rest (shorter ones too): runs within the tolerance of the static level, edges trimmed off
@@ -680,7 +681,7 @@ def calibrate_gyro(raw, fs_hz: float, *, sense: int | None = None, channel: int 
         for r in turn_ranges:
             a, b = (int(v) for v in r)
             if not 0 <= a < b <= n:
-                raise ValueError(f"turn_ranges: ({a}, {b}) is not within 0 <= start < stop <= {n}")
+                raise ValueError(f"turn_ranges (--turns): ({a}, {b}) is not within 0 <= start < stop <= {n}")
             pos.append((a, b))
         neg = []
     else:
@@ -694,7 +695,7 @@ def calibrate_gyro(raw, fs_hz: float, *, sense: int | None = None, channel: int 
             f"{where}: no positive turn found{hint}: no run of raw - bias > 0 reaching "
             f"{threshold_counts if threshold_counts is not None else 0:.0f} counts; the scale needs "
             f"{MIN_RECOMMENDED_TURNS} or more {turn_angle_deg:g}-degree turns in which the signal first "
-            "increases, or pass turn_ranges")
+            "increases, or pass turn_ranges (--turns A:B,...)")
     rejected = []
     kept, scales = [], []
     for t in pos:
@@ -902,7 +903,7 @@ def calibrate_two_position(raw, fs_hz: float, *, channel: int | None = None,
     cap = AUTO_CAP_G / abs(base.k) if base is not None else None
     tol = float(resolve_tolerance(tolerance_counts, u[~sat], fs_hz, cap=cap)[0])
     if position_ranges is not None:
-        pos = positions_from_ranges(u, position_ranges, valid=~sat)
+        pos = positions_from_ranges(u, position_ranges, valid=~sat, name="position_ranges (--positions)")
     else:
         pos = detect_quasi_static(u, fs_hz, tolerance=tol, min_duration_s=min_duration_s,
                                   min_separation=min_separation_counts, valid=~sat)
@@ -911,7 +912,7 @@ def calibrate_two_position(raw, fs_hz: float, *, channel: int | None = None,
         raise CalibrationError(
             f"{where}: found {pos.n_positions} distinct static position(s); the two-position calibration "
             f"needs 2 (axis parallel and anti-parallel to gravity, each held {min_duration_s:g} s within "
-            f"{tol:.0f} counts), or pass position_ranges")
+            f"{tol:.0f} counts), or pass position_ranges (--positions A:B,...)")
     ip, ia = int(np.argmax(vals)), int(np.argmin(vals))
     p, a = vals[ip], vals[ia]
     if check_kind and base is not None:
@@ -1659,7 +1660,8 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
     n_sat = int(sat.sum())
     flags = [f"{n_sat} saturated samples excluded"] if n_sat else []
     if position_ranges is not None:
-        pos = positions_from_ranges(v, position_ranges, valid=~sat, mode_resolution=mode_resolution)
+        pos = positions_from_ranges(v, position_ranges, valid=~sat, mode_resolution=mode_resolution,
+                                    name="position_ranges (--positions)")
     else:
         cap = None if base is None else AUTO_CAP_G * np.abs(np.diag(base.S_array))
         tol = resolve_tolerance(tolerance, v[~sat], fs_hz, cap=cap)
@@ -1768,7 +1770,8 @@ def calibrate_magnetometer(mag_counts, *, radius: float = 0.482352, base: Ellips
         sel = np.zeros(m.shape[0], dtype=bool)
         for a, b in sample_ranges:
             if not 0 <= int(a) < int(b) <= m.shape[0]:
-                raise ValueError(f"sample_ranges: ({a}, {b}) is not within 0 <= start < stop <= {m.shape[0]}")
+                raise ValueError(f"sample_ranges (--positions): ({a}, {b}) is not within 0 <= start < stop <= "
+                                 f"{m.shape[0]}")
             sel[int(a):int(b)] = True
         keep &= sel
     n_sat = int(sat.sum())

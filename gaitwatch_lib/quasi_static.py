@@ -446,7 +446,7 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
 
 
 def positions_from_ranges(signal, ranges, *, mode_resolution: float | None = None,
-                          valid=None) -> QuasiStaticPositions:
+                          valid=None, name: str = "ranges") -> QuasiStaticPositions:
     """Manual override: build :class:`QuasiStaticPositions` from given sample ranges.
 
     Parameters
@@ -458,6 +458,9 @@ def positions_from_ranges(signal, ranges, *, mode_resolution: float | None = Non
         See :func:`mode_1d`.
     valid : array_like of bool, shape (n,), optional
         Samples to leave out of each range's statistics.
+    name : str, default "ranges"
+        What the ranges are called in error messages (e.g. the command
+        line's option).
 
     Returns
     -------
@@ -476,10 +479,10 @@ def positions_from_ranges(signal, ranges, *, mode_resolution: float | None = Non
         except (TypeError, ValueError):
             raise ValueError(f"ranges: {r!r} is not a (start, stop) pair of sample indices") from None
         if not 0 <= a < b <= n:
-            raise ValueError(f"ranges: ({a}, {b}) is not within 0 <= start < stop <= {n} samples")
+            raise ValueError(f"{name}: ({a}, {b}) is not within 0 <= start < stop <= {n} samples")
         seg = x[a:b][ok[a:b]]
         if seg.shape[0] == 0:
-            raise ValueError(f"ranges: ({a}, {b}) holds no valid sample")
+            raise ValueError(f"{name}: ({a}, {b}) holds no valid sample")
         iv.append((a, b))
         modes.append([mode_1d(seg[:, k], mode_resolution) for k in range(m)])
         means.append(seg.mean(axis=0))

@@ -101,6 +101,16 @@ def test_ellipsoid_turned_by_hand_with_gyro_channels(tmp_path, capsys):
     assert "only for an accelerometer" in capsys.readouterr().err
 
 
+def test_errors_name_the_file_and_the_command_line_options(files, capsys):
+    # an accelerometer's recording passed to the gyroscope calibration, its channel-kind check off
+    assert main(["gyro", str(files["acc2"]), "--channel", "9", "--no-check-kind"]) == 2
+    err = capsys.readouterr().err
+    assert str(files["acc2"]) in err and "does not look like a gyroscope" in err and "--no-check-signal" in err
+    assert main(["acc2", str(files["acc2"]), "--channel", "9", "--positions", "0:99999999"]) == 2
+    err = capsys.readouterr().err
+    assert str(files["acc2"]) in err and "position_ranges (--positions)" in err
+
+
 def test_ellipsoid_refuses_channels_out_of_axis_order(files, capsys):
     # 20,21,22 is the trunk's z, y, x: the fit's S and b would be written into the profile axis-swapped
     assert main(["ellipsoid", str(files["trunk"]), "--channels", "20,21,22"]) == 2
