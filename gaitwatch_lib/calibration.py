@@ -1805,25 +1805,37 @@ def profile_with_calibrations(base: DeviceProfile, *, gyro: dict | None = None, 
     calibration_date : str, optional
         ISO date; default today.
     name, source : str, optional
+        Default name: the base's (without an earlier "(recalibrated ...)"
+        suffix) plus "(recalibrated DATE)"; default source: which
+        constants were recalibrated, and that the others are the base's
+        (the profile has one calibration date for all).
 
     Returns
     -------
     DeviceProfile
     """
+    import re
     from dataclasses import replace
 
     p = base
+    done = []
     for sensor, table in (("gyro", gyro or {}), ("acc", acc or {})):
         for (unit, axis), cal in table.items():
             lc = cal.as_linear() if hasattr(cal, "as_linear") else cal
             p = p.with_linear(sensor, unit, axis, lc)
+            done.append(f"{unit} {sensor} {axis}")
     for which, cal in (("trunk_acc", trunk_acc), ("trunk_mag", trunk_mag)):
         if cal is not None:
             p = p.with_ellipsoid(which, cal.as_cal() if hasattr(cal, "as_cal") else cal)
+            done.append(which.replace("_", " "))
     date = calibration_date or _dt.date.today().isoformat()
     _dt.date.fromisoformat(date)  # raises ValueError on a bad date
-    return replace(p, calibration_date=date, name=name if name is not None else f"{base.name} (recalibrated {date})",
-                   source=source if source is not None else "gaitwatch_lib.calibration", path=None)
+    stem = re.sub(r"( \(recalibrated [^)]*\))+$", "", base.name)
+    if source is None:
+        source = (f"gaitwatch_lib.calibration: recalibrated {', '.join(done) or 'nothing'} on {date}; every other "
+                  f"constant as in {base.name!r} (calibrated {base.calibration_date})")
+    return replace(p, calibration_date=date, name=name if name is not None else f"{stem} (recalibrated {date})",
+                   source=source, path=None)
 
 
 def write_dated_profile(profile: DeviceProfile, path, *, overwrite: bool = False, comment: str = ""):

@@ -571,6 +571,11 @@ def test_dated_profile_round_trip(tmp_path):
     write_dated_profile(prof, path, overwrite=True)
     with pytest.raises(ValueError):
         profile_with_calibrations(base, calibration_date="17.05.2024")
+    # chained recalibrations keep one suffix, and the source says what was recalibrated
+    again = profile_with_calibrations(back, gyro={("left_shank", "y"): g}, calibration_date="2024-06-01")
+    assert again.name == f"{base.name} (recalibrated 2024-06-01)"
+    assert "recalibrated left_shank gyro y on 2024-06-01" in again.source
+    assert "(calibrated 2024-05-17)" in again.source
 
 
 # --------------------------------------------------------------------------
