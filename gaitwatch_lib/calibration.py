@@ -2289,7 +2289,7 @@ def format_sensitivity(rows: Sequence[dict]) -> str:
     lines = [f"{'tol m/s2':>8} {'min s':>6} | {'9 parameters: n':>15} {'radius':>7} {'b_x':>7} {'b_y':>7} "
              f"{'b_z':>7} {'max':>6} | {'+ lever arm: n':>14} {'radius':>7} {'b_x':>7} {'b_y':>7} {'b_z':>7} "
              f"{'max':>6} {'se_x':>5}"]
-    counts = {False: [0, 0], True: [0, 0]}
+    counts = {False: [0, 0, 0], True: [0, 0, 0]}
     by = {}
     for r in rows:
         by.setdefault((r["tolerance_ms2"], r["min_duration_s"]), {})[r["lever_arm"]] = r
@@ -2302,6 +2302,7 @@ def format_sensitivity(rows: Sequence[dict]) -> str:
                 continue
             counts[lever][1] += 1
             counts[lever][0] += r["max_abs_offset_ms2"] < 0.05
+            counts[lever][2] += abs(r["radius_ms2"] / 9.81 - 1) <= 0.005
             b = r["b"]
             cell = (f"{r['n_positions']:>{15 if not lever else 14}d} {r['radius_ms2']:7.3f} {b[0]:+7.3f} "
                     f"{b[1]:+7.3f} {b[2]:+7.3f} {r['max_abs_offset_ms2']:6.3f}")
@@ -2310,7 +2311,8 @@ def format_sensitivity(rows: Sequence[dict]) -> str:
             cells.append(cell)
         lines.append(f"{tol:8.3g} {dur:6.3f} | " + " | ".join(cells))
     lines.append(f"largest offset under 0.05 m/s^2: 9 parameters {counts[False][0]} of {counts[False][1]} "
-                 f"settings, with the lever arm {counts[True][0]} of {counts[True][1]}")
+                 f"settings, with the lever arm {counts[True][0]} of {counts[True][1]}; radius within 0.5 % of "
+                 f"9.81: {counts[False][2]} and {counts[True][2]}")
     return "\n".join(lines)
 
 
