@@ -714,3 +714,16 @@ def test_real_broad_accelerometer_sphere(real_data):
     # without the rigid-body term the centripetal acceleration pulls the centre towards -x
     _, plain = evaluate_real_broad(path, lever_arm=False)
     assert plain.b[0] < -0.05 and np.abs(plain.b[0]) > 2 * np.abs(cal.b[0])
+
+
+def test_real_broad_sensitivity_grid(real_data):
+    from gaitwatch_lib.calibration import broad_sensitivity, format_sensitivity
+
+    rows = broad_sensitivity(real_data("broad/02_undisturbed_slow_rotation_B.hdf5"), tolerances_ms2=(1.13, 9.0),
+                             durations_s=(0.035,))
+    assert [(r["tolerance_ms2"], r["lever_arm"]) for r in rows] == [(1.13, False), (1.13, True), (9.0, False),
+                                                                    (9.0, True)]
+    plain, lever = rows[0], rows[1]
+    assert lever["max_abs_offset_ms2"] < 0.05 < plain["max_abs_offset_ms2"]
+    text = format_sensitivity(rows)
+    assert "with the lever arm" in text and text.count("\n") == len(rows) // 2 + 1
