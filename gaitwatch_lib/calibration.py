@@ -1273,7 +1273,9 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
     Parameters
     ----------
     points : array_like, shape (n, 3)
-        Raw sensor vectors ``v`` (counts) of a field of constant magnitude.
+        Raw sensor vectors ``v`` of a field of constant magnitude: counts, or any
+        unit (e.g. m/s^2 of an already calibrated sensor; ``S`` and ``b`` are
+        then in that unit per reference unit and in that unit).
     radius : float, default 1.0
         Reference magnitude ``|m|``: 1 (g) for an accelerometer, the local
         field (e.g. 0.482352 Gauss in Munich) for a magnetometer.
@@ -1476,7 +1478,7 @@ class EllipsoidCalibration:
     sensor : str
         ``"acc"`` or ``"mag"``.
     radius : float
-        Reference magnitude (g or Gauss).
+        Reference magnitude (g or Gauss; any unit the points are fitted against).
     positions : QuasiStaticPositions or None
         The detected quasi-static positions the fit used (accelerometer);
         None when every valid sample was used (magnetometer).
