@@ -2004,7 +2004,8 @@ def _static_mean(bias_n3, intervals, axis: int | None = None):
 
 def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
                                    profile: DeviceProfile | None = None,
-                                   names: Sequence[str] | None = None) -> list[RecoveryRow]:
+                                   names: Sequence[str] | None = None,
+                                   gyro_lab: bool = False) -> list[RecoveryRow]:
     """Run every chapter-2 and chapter-3 calibration on the simulated manoeuvres; compare with the truth.
 
     Parameters
@@ -2018,6 +2019,10 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     names : sequence of str, optional
         Only these manoeuvres (:data:`~gaitwatch_lib.simulate.manoeuvres.MANOEUVRES`);
         default all. The axis-map row needs every ``axes_*`` manoeuvre.
+    gyro_lab : bool, default False
+        Calibrate the gyroscopes by the lab's procedure (bias = mode of the
+        static period, one bias for every turn) instead of the default
+        (clipped mean of every rest, each turn against its own rests).
 
     Returns
     -------
@@ -2060,7 +2065,8 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
             trials.append(IdentificationTrial(rec, unit, sensor, "zx" if axis == "xz" else axis, name))
             continue
         if sensor == "gyro":
-            c = calibrate_gyro_recording(rec, unit, axis, base)
+            c = calibrate_gyro_recording(rec, unit, axis, base,
+                                         **(dict(bias_method="mode", turn_bias="global") if gyro_lab else {}))
             t = dev.gyro[unit][axis]
             ai = "xyz".index(axis)
             # the day's bias: the constant plus the sensor's turn-on bias and random walk over the rests
@@ -2351,12 +2357,12 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def _evaluate_seed(args) -> list[RecoveryRow]:
-    seed, noise = args
-    return evaluate_simulated_calibration(seed, noise)
+    seed, noise, gyro_lab = args
+    return evaluate_simulated_calibration(seed, noise, gyro_lab=gyro_lab)
 
 
 def evaluate_seeds(seeds: Sequence[int], noise_scale: float = 1.0,
-                   processes: int | None = None) -> dict[int, list[RecoveryRow]]:
+                   processes: int | None = None, gyro_lab: bool = False) -> dict[int, list[RecoveryRow]]:
     """:func:`evaluate_simulated_calibration` for several seeds (in parallel processes).
 
     Returns
@@ -2370,9 +2376,9 @@ def evaluate_seeds(seeds: Sequence[int], noise_scale: float = 1.0,
     seeds = [int(s) for s in seeds]
     n = max(1, min(len(seeds), processes or os.cpu_count() or 1))
     if n == 1:
-        return {s: _evaluate_seed((s, noise_scale)) for s in seeds}
+        return {s: _evaluate_seed((s, noise_scale, gyro_lab)) for s in seeds}
     with ProcessPoolExecutor(n) as ex:
-        results = list(ex.map(_evaluate_seed, [(s, float(noise_scale)) for s in seeds]))
+        results = list(ex.map(_evaluate_seed, [(s, float(noise_scale), bool(gyro_lab)) for s in seeds]))
     return dict(zip(seeds, results))
 
 
@@ -2439,6 +2445,9 @@ def main(argv=None) -> int:
     ap.add_argument("--noise-scale", type=float, help="sensor noise multiplier (default: the study's)")
     ap.add_argument("--seeds", help="several seeds, e.g. 1-10 or 3,7,20131210: a summary per row (worst error, "
                                     "how many seeds within tolerance) instead of the full table")
+    ap.add_argument("--gyro-lab", action="store_true",
+                    help="gyroscopes by the lab's procedure (bias = mode of the static period, one bias for every "
+                         "turn), for comparison with the default")
     ap.add_argument("--no-real", action="store_true", help="skip the real-data (BROAD) line")
     ap.add_argument("--broad-sensitivity", action="store_true",
                     help="only the BROAD offsets over a grid of detector settings, the 9-parameter fit beside "
@@ -2460,11 +2469,11 @@ def main(argv=None) -> int:
         seed = st.simulation.seed if seed is None else seed
         noise = st.simulation.noise_scale if noise is None else noise
     if args.seeds:
-        by_seed = evaluate_seeds(parse_seeds(args.seeds), float(noise))
+        by_seed = evaluate_seeds(parse_seeds(args.seeds), float(noise), gyro_lab=args.gyro_lab)
         print(f"Simulated study, seeds {args.seeds}, noise scale {noise:g}: recovered vs TRUE constants")
         print(format_seed_summary(by_seed))
         return 0 if all(r.ok for rows in by_seed.values() for r in rows if r.counted) else 1
-    rows = evaluate_simulated_calibration(int(seed), float(noise))
+    rows = evaluate_simulated_calibration(int(seed), float(noise), gyro_lab=args.gyro_lab)
     print(f"Simulated study, seed {seed}, noise scale {noise:g}: recovered vs TRUE constants")
     print(format_rows(rows))
     ok = all(r.ok for r in rows if r.counted)
