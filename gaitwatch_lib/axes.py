@@ -157,6 +157,59 @@ class AxisIdentification:
                 for e in self.evidence]
 
 
+def accelerometer_candidates(reference=None) -> tuple[list[int], list[float]]:
+    """The profile's accelerometer channels and the cap of each one's automatic detector tolerance.
+
+    Parameters
+    ----------
+    reference : DeviceProfile, optional
+        Default: the shipped profile.
+
+    Returns
+    -------
+    channels : list of int
+        Every accelerometer channel of the profile, ascending.
+    caps_counts : list of float
+        :data:`~gaitwatch_lib.calibration.AUTO_CAP_G` in counts by the
+        profile's scale (600 counts when it has no calibration for the axis).
+    """
+    ref = reference or default_profile()
+    channels = sorted(c.channel for c in ref.channels if c.sensor == "acc")
+    caps = []
+    for c in channels:
+        sp = ref.spec(c)
+        if sp.unit == "trunk":
+            i = "xyz".index(sp.axis)
+            caps.append(AUTO_CAP_G * abs(ref.trunk_acc.S_array[i][i]))
+        else:
+            lc = ref.acc.get(sp.unit, {}).get(sp.axis)
+            caps.append(AUTO_CAP_G / abs(lc.k) if lc is not None else 600.0)
+    return channels, caps
+
+
+def identification_positions(rec, reference=None, *, tolerance_counts="auto", min_duration_s: float = 1.0):
+    """The static positions :func:`identify_axes` detects in an accelerometer identification trial.
+
+    Parameters
+    ----------
+    rec : GaitWatchRecording
+    reference : DeviceProfile, optional
+        The identification's reference (default: the shipped profile).
+    tolerance_counts : float or "auto", default "auto"
+    min_duration_s : float, default 1.0
+
+    Returns
+    -------
+    channels : list of int
+        The candidate channels (:func:`accelerometer_candidates`).
+    positions : QuasiStaticPositions or None
+        Modes over every candidate channel; None when no channel moves.
+    """
+    channels, caps = accelerometer_candidates(reference)
+    x = np.stack([rec.channel(c) for c in channels], axis=1).astype(float)
+    return channels, _positions_for_ident(x, rec.fs_hz, tolerance_counts, min_duration_s, caps)
+
+
 def _positions_for_ident(x, fs_hz, tolerance, min_duration_s, cap=None, active_factor: float = 3.0):
     """Static positions of the channels that move; statistics of every channel over them.
 
@@ -387,15 +440,8 @@ def identify_axes(trials: Iterable[IdentificationTrial], reference: DeviceProfil
     simulated manoeuvres (:func:`gaitwatch_lib.simulate.manoeuvres.simulate_manoeuvre`).
     """
     ref = reference or default_profile()
-    acc_ch = sorted(c.channel for c in ref.channels if c.sensor == "acc")
-    acc_cap = []
-    for c in acc_ch:  # the reference's scale bounds the automatic tolerance (AUTO_CAP_G)
-        sp = ref.spec(c)
-        if sp.unit == "trunk":
-            acc_cap.append(AUTO_CAP_G * abs(ref.trunk_acc.S_array["xyz".index(sp.axis)]["xyz".index(sp.axis)]))
-        else:
-            lc = ref.acc.get(sp.unit, {}).get(sp.axis)
-            acc_cap.append(AUTO_CAP_G / abs(lc.k) if lc is not None else 600.0)
+    # the reference's scale bounds the automatic tolerance (AUTO_CAP_G)
+    acc_ch, acc_cap = accelerometer_candidates(ref)
     gyro_ch = sorted(c.channel for c in ref.channels if c.sensor == "gyro")
     evidence, flags = [], []
     mag_axes = {}

@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .axes import _positions_for_ident
-from .calibration import AUTO_CAP_G, EllipsoidCalibration, GyroCalibration, resolve_tolerance
+from .axes import identification_positions
+from .calibration import EllipsoidCalibration, GyroCalibration, resolve_tolerance
 from .device_profile import apply_ellipsoid, default_profile
 from .figures import new_figure
 from .quasi_static import QuasiStaticPositions, detect_quasi_static
@@ -391,44 +391,6 @@ def plot_turn_scales_grid(cals, *, reference_k=None, ncols: int = 4, title: str 
     return fig
 
 
-def identification_positions(rec: GaitWatchRecording, profile=None):
-    """The static positions :func:`~gaitwatch_lib.axes.identify_axes` detects in an accelerometer trial.
-
-    The detector of :func:`~gaitwatch_lib.axes.identify_accelerometer_axis`
-    re-run with its defaults (automatic tolerance capped at
-    :data:`~gaitwatch_lib.calibration.AUTO_CAP_G` by the profile's scale,
-    positions of at least 1 s) on every accelerometer channel of the
-    profile, for drawing: the evidence records the positions' changes, not
-    their intervals.
-
-    Parameters
-    ----------
-    rec : GaitWatchRecording
-    profile : DeviceProfile, optional
-        The reference of the identification (default: the shipped profile).
-
-    Returns
-    -------
-    channels : list of int
-        The candidate channels (the profile's accelerometer channels).
-    positions : QuasiStaticPositions or None
-        Modes over every candidate channel; None when no channel moves.
-    """
-    ref = profile or default_profile()
-    chans = sorted(c.channel for c in ref.channels if c.sensor == "acc")
-    cap = []
-    for c in chans:
-        sp = ref.spec(c)
-        if sp.unit == "trunk":
-            i = "xyz".index(sp.axis)
-            cap.append(AUTO_CAP_G * abs(ref.trunk_acc.S_array[i][i]))
-        else:
-            lc = ref.acc.get(sp.unit, {}).get(sp.axis)
-            cap.append(AUTO_CAP_G / abs(lc.k) if lc is not None else 600.0)
-    x = np.stack([rec.channel(c) for c in chans], axis=1).astype(float)
-    return chans, _positions_for_ident(x, rec.fs_hz, "auto", 1.0, cap)
-
-
 def _down_up_pair(positions, chans, evidence):
     """Index of the consecutive pair (i, i + 1) whose change (down minus up) is the evidence's, or None."""
     want = np.array([evidence.per_channel.get(c, np.nan) for c in chans], dtype=float)
@@ -456,7 +418,7 @@ def plot_accelerometer_identification(rec: GaitWatchRecording, evidence, *, chan
     profile : DeviceProfile, optional
         The identification's reference (default: the shipped profile): its
         channel map names the unit's channels, its scales cap the
-        detector's tolerance (:func:`identification_positions`).
+        detector's tolerance (:func:`~gaitwatch_lib.axes.identification_positions`).
     title : str
 
     Returns

@@ -15,7 +15,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from gaitwatch_lib import calibration_plots as cp
 from gaitwatch_lib import calibration_study as cs
-from gaitwatch_lib.axes import IdentificationTrial, identify_axes
+from gaitwatch_lib.axes import IdentificationTrial, identification_positions, identify_axes
 from gaitwatch_lib.calibration import RecoveryRow, calibrate_gyro
 from gaitwatch_lib.device_profile import default_profile, parse_profile, profile_to_toml
 from gaitwatch_lib.paths import default_study_manifest
@@ -81,7 +81,7 @@ def test_leg_accelerometer_figure_marks_both_axes(study):
 
 def test_identification_positions_are_the_detectors(study):
     trial = _trial(study, "axes_trunk_acc_z")
-    chans, pos = cp.identification_positions(trial.recording, study.profile())
+    chans, pos = identification_positions(trial.recording, study.profile())
     assert chans == sorted(c.channel for c in study.profile().channels if c.sensor == "acc")
     ev = identify_axes([trial], study.profile()).evidence[0]
     i = cp._down_up_pair(pos, chans, ev)
