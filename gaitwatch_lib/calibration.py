@@ -1632,8 +1632,10 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
     core_n_sigma : float or None, default 3
         Trim every detected position to its still core: the samples whose
         0.05-s moving average stays within ``core_n_sigma`` noise sigma
-        (:func:`~gaitwatch_lib.quasi_static.noise_sigma`, per axis) of the
-        position's median (:func:`~gaitwatch_lib.quasi_static.still_core`).
+        (:func:`~gaitwatch_lib.quasi_static.noise_sigma`, per axis, or as
+        many robust sigma of the position's own samples when larger: a
+        position held by hand keeps its tremor) of the position's median
+        (:func:`~gaitwatch_lib.quasi_static.still_core`).
         The lab's 30-count tolerance takes in the start and end of the
         moves, where the hand lifts the unit; on the simulated study the
         trimming halves the calibrated ``|a|`` error. None keeps the lab's
@@ -1675,7 +1677,7 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
             core = core_n_sigma * np.nan_to_num(noise_sigma(v[~sat], fs_hz))
         pos = detect_quasi_static(v, fs_hz, tolerance=tol, min_duration_s=min_duration_s,
                                   min_separation=min_separation, valid=~sat, mode_resolution=mode_resolution,
-                                  core_tolerance=core)
+                                  core_tolerance=core, core_n_mad=core_n_sigma)
     pts = pos.values(statistic)
     K = None
     if gyro_rps is not None:

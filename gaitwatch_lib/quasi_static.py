@@ -291,7 +291,7 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
                         min_duration_s: float | None = None, min_samples: int | None = None,
                         min_separation: float | None = None, valid=None,
                         mode_resolution: float | None = None, core_tolerance=None,
-                        smooth_samples: int = 10) -> QuasiStaticPositions:
+                        core_n_mad: float | None = None, smooth_samples: int = 10) -> QuasiStaticPositions:
     """Find quasi-static positions in a one- or multi-axis signal.
 
     Parameters
@@ -324,6 +324,12 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
         this tolerance (signal units, e.g. 3 noise sigma); a core shorter
         than ``min_samples`` drops the candidate. None (default) keeps the
         lab's intervals whole.
+    core_n_mad : float, optional
+        With ``core_tolerance``: widen each candidate's trimming tolerance
+        to this many robust sigma of its own samples (``1.4826 MAD`` about
+        its median, per axis), so that a position held by hand keeps its
+        tremor; the slow moves at its edges are a minority of its samples
+        and do not raise it.
     smooth_samples : int, default 10
         Moving average of the trimming.
 
@@ -414,9 +420,16 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
         core_tol = np.broadcast_to(np.asarray(core_tolerance, dtype=float), (m,)).copy()
         if not np.all(core_tol >= 0) or not np.all(np.isfinite(core_tol)):
             raise ValueError(f"core_tolerance={core_tolerance!r}: must be finite values >= 0 in the signal's units")
+        if core_n_mad is not None and not (core_n_mad > 0 and np.isfinite(core_n_mad)):
+            raise ValueError(f"core_n_mad={core_n_mad!r}: must be a positive number of robust sigma, or None")
         trimmed = []
         for a, b in cands:
-            a2, b2 = still_core(x, a, b, core_tol, smooth_samples=smooth_samples)
+            tol_ab = core_tol
+            if core_n_mad is not None:
+                seg = x[a:b]
+                mad = np.nanmedian(np.abs(seg - np.nanmedian(seg, axis=0)), axis=0)
+                tol_ab = np.maximum(core_tol, core_n_mad * 1.4826 * mad)
+            a2, b2 = still_core(x, a, b, tol_ab, smooth_samples=smooth_samples)
             if b2 - a2 >= min_samples:
                 trimmed.append((a2, b2))
                 removed[(a2, b2)] = (b - a) - (b2 - a2)

@@ -518,6 +518,26 @@ def test_trunk_accelerometer_positions_trimmed_to_their_still_core():
         calibrate_trunk_accelerometer(raw, FS, core_n_sigma=0.0)
 
 
+def test_still_core_keeps_positions_held_by_hand():
+    # a quiet rest on the table, then positions held by hand with 0.03 g of tremor: the quiet part's noise
+    # alone would cut the positions apart; their own robust spread widens the core's tolerance
+    from gaitwatch_lib.simulate.body import smoothstep, smooth_noise
+
+    rng = np.random.default_rng(3)
+    dirs = sphere_directions(18, 3)
+    held = held_directions(dirs, 2.0, np.arange(int(1.0 * FS))[:, None] / FS,
+                           lambda s, d, e: _chord(smoothstep(s), d, e))
+    held += 0.03 * np.stack([smooth_noise(rng, len(held), FS, 0.02) for _ in range(3)], axis=1)
+    a = np.vstack([np.repeat(dirs[:1], int(3 * FS), axis=0), held])
+    raw = _q(counts_from_ellipsoid(a, TRUE_TRUNK) + rng.normal(0, 1.0, a.shape))
+    whole = calibrate_trunk_accelerometer(raw, FS, radius=1.0, core_n_sigma=None)
+    core = calibrate_trunk_accelerometer(raw, FS, radius=1.0)
+    assert core.n_positions == whole.n_positions == 18
+    ratio = core.positions.lengths / whole.positions.lengths
+    assert ratio.sum() > 0.85 * ratio.size and ratio.min() > 0.5, ratio
+    assert np.max(np.abs(core.b - TRUE_TRUNK.b_array)) <= np.max(np.abs(whole.b - TRUE_TRUNK.b_array)) + 0.1
+
+
 def test_trunk_accelerometer_too_few_positions():
     raw, _ = trunk_positions_signal(n_positions=6)
     with pytest.raises(CalibrationError, match=r"found 6 distinct quasi-static positions.*needs at least 9"):
