@@ -72,6 +72,8 @@ AUTO_CAP_G = 0.25
 #: Still-core trimming of the accelerometer's positions, noise sigma (see
 #: :func:`calibrate_trunk_accelerometer`).
 CORE_N_SIGMA = 3.0
+#: Moving average of the still-core trimming, seconds.
+CORE_SMOOTH_S = 0.05
 #: A recovered scale further than this from the base profile's is flagged (the wrong recording or
 #: axis gives a plausible-looking wrong answer; real units differ from the manual's by a few percent).
 MAX_SCALE_CHANGE = 0.15
@@ -1450,21 +1452,32 @@ def _standard_errors(jac, resid, n_params: int, lags: int = 0) -> np.ndarray:
     ``(J^T J)^+ B (J^T J)^+`` with ``B = sum_k w_k (G_k + G_k^T)``,
     ``G_k = sum_i g_{i+k} g_i^T``, ``g_i = J_i r_i`` and Bartlett weights
     ``w_k = 1 - k / (lags + 1)`` (``w_0 = 1/2``), scaled by ``n / (n - p)``.
+    A parameter in a direction the data do not constrain (a null
+    eigenvector of ``J^T J``) gets ``inf``: undetermined, not exact.
     """
     n = resid.shape[0]
     if n <= n_params:
         return np.full(n_params, np.nan)
-    A = np.linalg.pinv(jac.T @ jac)
+    JtJ = jac.T @ jac
+    ev, V = np.linalg.eigh(JtJ)
+    # directions the data do not constrain: their parameters are undetermined (infinite error), not exact
+    null = ev <= 1e-12 * max(float(ev[-1]), np.finfo(float).tiny)
+    undetermined = np.any(np.abs(V[:, null]) > 1e-6, axis=1) if null.any() else np.zeros(n_params, dtype=bool)
+    A = np.linalg.pinv(JtJ)
     if lags <= 0:
         s2 = float(resid @ resid) / (n - n_params)
-        return np.sqrt(np.clip(np.diag(A), 0.0, None) * s2)
+        se = np.sqrt(np.clip(np.diag(A), 0.0, None) * s2)
+        se[undetermined] = np.inf
+        return se
     g = jac * resid[:, None]
     B = g.T @ g
     for k in range(1, min(int(lags), n - 1) + 1):
         G = g[k:].T @ g[:-k]
         B += (1.0 - k / (lags + 1.0)) * (G + G.T)
     cov = A @ B @ A * (n / (n - n_params))
-    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    se[undetermined] = np.inf
+    return se
 
 
 @dataclass(frozen=True, eq=False)
@@ -1579,7 +1592,7 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
                                   saturated=None, channels: tuple[int, ...] = (),
                                   min_positions: int = ELLIPSOID_N_PARAMS, gyro_rps=None,
                                   reading: str = "gravity-positive",
-                                  unit_ms2: float = STANDARD_GRAVITY_MS2,
+                                  unit_ms2: float | None = None,
                                   core_n_sigma: float | None = CORE_N_SIGMA) -> EllipsoidCalibration:
     """Ellipsoid calibration of a triaxial accelerometer on its quasi-static positions.
 
@@ -1627,8 +1640,10 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
     reading : {"gravity-positive", "specific-force"}, default "gravity-positive"
         Sign convention of the reading, with ``gyro_rps`` (see
         :func:`rigid_body_matrices`).
-    unit_ms2 : float, default 9.80665
-        m/s^2 per unit of ``radius``, with ``gyro_rps``.
+    unit_ms2 : float, optional
+        m/s^2 per unit of the reference magnitude, with ``gyro_rps``;
+        default ``9.80665 / radius`` (the reference is 1 g: ``radius`` 1
+        fits in g, 9.80665 in m/s^2).
     core_n_sigma : float or None, default 3
         Trim every detected position to its still core: the samples whose
         0.05-s moving average stays within ``core_n_sigma`` noise sigma
@@ -1677,14 +1692,19 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
             core = core_n_sigma * np.nan_to_num(noise_sigma(v[~sat], fs_hz))
         pos = detect_quasi_static(v, fs_hz, tolerance=tol, min_duration_s=min_duration_s,
                                   min_separation=min_separation, valid=~sat, mode_resolution=mode_resolution,
-                                  core_tolerance=core, core_n_mad=core_n_sigma)
+                                  core_tolerance=core, core_n_mad=core_n_sigma,
+                                  smooth_samples=max(1, int(round(CORE_SMOOTH_S * fs_hz))))
     pts = pos.values(statistic)
     K = None
     if gyro_rps is not None:
         gyro = np.asarray(gyro_rps, dtype=float)
         if gyro.shape != v.shape:
             raise ValueError(f"gyro_rps: shape {gyro.shape}; expected {v.shape}, sample for sample with counts")
-        K = rigid_body_matrices(gyro, fs_hz, pos.intervals, reading=reading, unit_ms2=unit_ms2)
+        if statistic != "mean":
+            raise ValueError(f"statistic={statistic!r} with gyro_rps: the rigid-body terms are the positions' "
+                             "means, so the positions' values must be means too (statistic='mean')")
+        K = rigid_body_matrices(gyro, fs_hz, pos.intervals, reading=reading,
+                                unit_ms2=STANDARD_GRAVITY_MS2 / radius if unit_ms2 is None else unit_ms2)
     fit = fit_ellipsoid(pts, radius, min_points=min_positions, rigid_body=K,
                         what=f"distinct quasi-static positions ({pos.n_candidates} intervals before the "
                              "distinctness filter)")
@@ -2150,11 +2170,13 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
 #: The hand turns the unit about a centre about 9 cm away along its x axis,
 #: so every position carries the rigid-body acceleration
 #: ``dw/dt x r + w x (w x r)``, whose centripetal part always points at the
-#: centre and shifts the fitted offset along x (-0.06 ... -0.16 m/s^2 over
-#: the settings of :func:`broad_sensitivity`). With the file's gyroscope
-#: the fit models it and fits the lever arm ``r`` (:func:`rigid_body_matrices`):
-#: it finds 8-11 cm along x, nearly halves the residual, brings the radius
-#: to within 0.1 % of 9.81 and leaves offsets of a few cm/s^2. The x offset stays the least determined
+#: centre and shifts the fitted offset along x (-0.13 m/s^2 at these
+#: settings; -0.02 ... -0.72 over those of :func:`broad_sensitivity`). With
+#: the file's gyroscope the fit models it and fits the lever arm ``r``
+#: (:func:`rigid_body_matrices`): it finds 8-12 cm along x, nearly halves
+#: the residual and, at these settings, brings the radius to within 0.1 %
+#: of 9.81 and the offsets to a few cm/s^2 (over the grid: offsets under
+#: 0.05 m/s^2 in 12 of 20 settings, radius within 0.5 % in 18). The x offset stays the least determined
 #: (standard error about 0.04 m/s^2): the hand never turned the unit's -x
 #: axis up, so the fit sees that side of the sphere only near its equator.
 BROAD_TOLERANCE_MS2 = 1.13
@@ -2284,7 +2306,7 @@ def broad_sensitivity(path, *, tolerances_ms2=(0.7, 1.0, 1.13, 1.5),
                 try:
                     c = broad_accelerometer_calibration(acc, gyr, fs, tolerance_ms2=tol, min_duration_s=dur,
                                                         lever_arm=lever)
-                except CalibrationError as e:
+                except (CalibrationError, ValueError) as e:
                     row["error"] = str(e)
                 else:
                     row.update(n_positions=c.n_positions, radius_ms2=float(np.cbrt(np.linalg.det(c.S))),
@@ -2345,16 +2367,14 @@ def parse_seeds(text: str) -> list[int]:
     for part in str(text).split(","):
         part = part.strip()
         try:
-            if "-" in part[1:]:
-                a, b = part.split("-", 1) if not part.startswith("-") else (part, part)
-                lo, hi = int(a), int(b)
-                if hi < lo:
-                    raise ValueError
-                seeds.extend(range(lo, hi + 1))
-            else:
-                seeds.append(int(part))
+            a, _, b = part.partition("-")
+            lo, hi = int(a), int(b if b else a)   # int() refuses "" and signs inside
+            if (b == "" and "-" in part) or lo < 0 or hi < lo:
+                raise ValueError
+            seeds.extend(range(lo, hi + 1))
         except ValueError:
-            raise ValueError(f"seeds={text!r}: {part!r} is not a seed or a range A-B with A <= B") from None
+            raise ValueError(f"seeds={text!r}: {part!r} is not a seed (>= 0) or a range A-B with "
+                             "0 <= A <= B") from None
     return seeds
 
 

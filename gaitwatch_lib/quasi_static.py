@@ -490,7 +490,7 @@ def positions_from_ranges(signal, ranges, *, mode_resolution: float | None = Non
         try:
             a, b = (int(v) for v in r)
         except (TypeError, ValueError):
-            raise ValueError(f"ranges: {r!r} is not a (start, stop) pair of sample indices") from None
+            raise ValueError(f"{name}: {r!r} is not a (start, stop) pair of sample indices") from None
         if not 0 <= a < b <= n:
             raise ValueError(f"{name}: ({a}, {b}) is not within 0 <= start < stop <= {n} samples")
         seg = x[a:b][ok[a:b]]

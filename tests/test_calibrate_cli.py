@@ -89,6 +89,9 @@ def test_ellipsoid_turned_by_hand_with_gyro_channels(tmp_path, capsys):
     held = _json(capsys, common + ["--gyro-channels", "19,18,17", "--json"])
     plain = _json(capsys, common + ["--json"])
     np.testing.assert_allclose(held["lever_arm_m"], r, atol=0.01)
+    # the same fit against 1 g given in m/s^2: S and b in other units, the lever arm still in metres
+    ms2 = _json(capsys, common + ["--gyro-channels", "19,18,17", "--radius", "9.80665", "--json"])
+    np.testing.assert_allclose(ms2["lever_arm_m"], held["lever_arm_m"], rtol=1e-6)
     assert np.max(np.abs(np.array(held["b"]) - TRUE_TRUNK.b_array)) < 1.0
     assert np.max(np.abs(np.array(plain["b"]) - TRUE_TRUNK.b_array)) > 1.0 and plain["lever_arm_m"] is None
     assert len(held["b_se"]) == 3

@@ -484,6 +484,17 @@ def test_trunk_accelerometer_turned_by_hand_fits_the_lever_arm(reading):
     assert len(d["lever_arm_m"]) == 3 and len(d["b_se"]) == 3 and plain.to_dict()["lever_arm_m"] is None
     with pytest.raises(ValueError, match="gyro_rps: shape"):
         calibrate_trunk_accelerometer(raw, FS, gyro_rps=w[:-1], **kw)
+    with pytest.raises(ValueError, match="statistic='mode' with gyro_rps"):
+        calibrate_trunk_accelerometer(raw, FS, gyro_rps=w, reading=reading, statistic="mode", **kw)
+
+
+def test_undetermined_lever_arm_has_infinite_standard_error():
+    # no rotation at all: the lever arm is not determined by the data, and must not look exact
+    m = sphere_directions(40, 12)
+    v = counts_from_ellipsoid(m, TRUE_TRUNK) + np.random.default_rng(0).normal(0, 0.5, (40, 3))
+    fit = fit_ellipsoid(v, 1.0, rigid_body=np.zeros((40, 3, 3)))
+    assert np.all(np.isinf(fit.lever_arm_se_m))
+    assert np.all(np.isfinite(fit.b_se)) and np.all(fit.b_se > 0)
 
 
 def lifted_positions_signal(cal=TRUE_TRUNK, n_positions=18, hold_s=2.0, move_s=1.2, lift_g=0.035, seed=6):
@@ -698,6 +709,8 @@ def test_seed_ranges_and_summary():
     assert parse_seeds("1-3,7, 20131210") == [1, 2, 3, 7, 20131210]
     with pytest.raises(ValueError, match="'5-2' is not a seed"):
         parse_seeds("5-2")
+    with pytest.raises(ValueError, match=r"'-3' is not a seed \(>= 0\)"):
+        parse_seeds("-3")
     with pytest.raises(ValueError, match="'x' is not a seed"):
         parse_seeds("1,x")
     rows = {1: [RecoveryRow("gyro bias", 10.5, 10.0, 0.5, 2.0, "counts"),
