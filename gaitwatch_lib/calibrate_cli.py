@@ -40,7 +40,7 @@ import numpy as np
 
 from .calibration import (CORE_N_SIGMA, calibrate_gyro, calibrate_magnetometer, calibrate_trunk_accelerometer,
                           calibrate_two_position, check_channel_kind, profile_with_calibrations, recording_date,
-                          write_dated_profile)
+                          saturated_counts, write_dated_profile)
 from .device_profile import apply_gyro, default_profile, load_profile
 from .errors import GaitWatchError
 from .recording import MAG_CHANNEL, demultiplex_magnetometer, read_recording
@@ -175,7 +175,10 @@ def _gyro_rps(rec, channels: list[int], base, check: bool) -> np.ndarray:
         except KeyError:
             raise ValueError(f"--gyro-channels: channel {c} has no gyroscope calibration in profile "
                              f"{base.name!r}") from None
-        out.append(np.radians(apply_gyro(rec.channel(c).astype(float), cal)))
+        raw = rec.channel(c).astype(float)
+        w = np.radians(apply_gyro(raw, cal))
+        w[saturated_counts(raw)] = np.nan  # at the rails: the rate is unknown (the fit skips those samples)
+        out.append(w)
     return np.stack(out, axis=1)
 
 

@@ -414,6 +414,8 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
             cands.append((i, j))
         i = j
 
+    if core_n_mad is not None and core_tolerance is None:
+        raise ValueError(f"core_n_mad={core_n_mad!r} widens the still-core trimming: give core_tolerance too")
     removed = {}  # trimmed interval -> samples taken off its edges
     core_tol = None
     if core_tolerance is not None:

@@ -129,6 +129,8 @@ def test_still_core_trims_the_slow_start_and_end_of_the_moves():
     assert still_core(ramp, 0, 200, 0.5)[1] - still_core(ramp, 0, 200, 0.5)[0] < 5
     with pytest.raises(ValueError, match="core_tolerance"):
         detect_quasi_static(x, 200.0, tolerance=30, core_tolerance=-1.0)
+    with pytest.raises(ValueError, match="core_n_mad=3.0 widens the still-core trimming: give core_tolerance"):
+        detect_quasi_static(x, 200.0, tolerance=30, core_n_mad=3.0)
 
 
 def test_a_candidate_whose_core_is_too_short_is_dropped():
