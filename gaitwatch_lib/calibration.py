@@ -2184,16 +2184,12 @@ BROAD_MIN_DURATION_S = 0.035
 
 
 def _read_broad_imu(path) -> tuple[np.ndarray, np.ndarray, float]:
-    import h5py
+    """BROAD's specific force (m/s^2), rate (rad/s) and sampling rate, through the benchmark's loader."""
+    from .benchmarks.broad import load_broad_trial
 
-    with h5py.File(path, "r") as h:
-        for key in ("imu_acc", "imu_gyr"):
-            if key not in h:
-                raise KeyError(f"{path}: no dataset {key!r}; not a BROAD trial")
-        acc = np.asarray(h["imu_acc"], dtype=float)
-        gyr = np.asarray(h["imu_gyr"], dtype=float)
-        fs = float(h.attrs["sampling_rate"])
-    return acc, gyr, fs
+    trial = load_broad_trial(path)
+    # the loader's gravity-positive g, back to the file's specific force in m/s^2 (same IMU axes as the gyro)
+    return -trial.acc_g * STANDARD_GRAVITY_MS2, trial.gyro_rps, trial.fs_hz
 
 
 def broad_accelerometer_calibration(acc_ms2, gyro_rps, fs_hz: float, *,
