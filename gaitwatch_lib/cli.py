@@ -8,6 +8,7 @@ calibrate KIND FILE ...      sensor calibration (gyro, acc2, ellipsoid)
 simulate [--seed N] OUT      write a simulated study
 reports [--only NAMES]       build every report of the default study
 study run STUDY.toml         run a whole study
+reference check|update       compare the built reports with their reference outputs
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ def main(argv=None) -> int:
         "simulate": ("simulate_cli", "write a simulated study"),
         "reports": ("reports", "build every report of the default study"),
         "study": ("study_cli", "run a study manifest"),
+        "reference": ("reference_outputs", "compare built reports with the committed reference outputs"),
     }
     for name, (_mod, help_) in delegated.items():
         sub.add_parser(name, help=help_, add_help=False)

@@ -5,7 +5,10 @@ every report of the default study (as ``gaitwatch reports`` does) into a
 temporary folder, and nbval then re-executes those executed notebooks and
 compares the outputs of the cells marked ``# NBVAL_CHECK_OUTPUT`` (key
 numbers printed in a fixed format): a check that the reports are
-reproducible, run after run.
+reproducible, run after run. The same outputs, and the default study's
+``summary.csv``, are compared with the reviewed reference in
+``tests/reference/`` (``gaitwatch reference check|update``): a check that the
+results did not change.
 """
 
 import json
@@ -15,9 +18,9 @@ import sys
 import nbformat
 import pytest
 
-from gaitwatch_lib import reports
+from gaitwatch_lib import reference_outputs, reports
 from gaitwatch_lib.paths import notebooks_dir
-from gaitwatch_lib.study_reports import study_jobs
+from gaitwatch_lib.study_reports import after_reports, study_jobs
 
 NOTEBOOKS = sorted(notebooks_dir().glob("*.ipynb"))
 MAX_CODE_LINES = 16  # notebooks narrate and call the library; algorithms live in gaitwatch_lib
@@ -50,6 +53,7 @@ def built_reports(tmp_path_factory):
     out = tmp_path_factory.mktemp("reports")
     jobs = study_jobs()
     results = reports.run_jobs(jobs, out, workers=2, force=True)
+    after_reports(results, out)  # summary.csv and paper/, as `gaitwatch reports` writes them
     return out, results
 
 
@@ -77,3 +81,25 @@ def test_executed_reports_pass_nbval(built_reports):
     checked = sum(c.source.startswith("# NBVAL_CHECK_OUTPUT")
                   for p in executed for c in nbformat.read(p, as_version=4).cells)
     assert checked >= len(executed), "every report checks at least one output"
+
+
+def test_outputs_equal_the_reviewed_reference(built_reports):
+    """Every report's checked numbers and summary.csv equal tests/reference/ (refresh: see README)."""
+    out, _ = built_reports
+    built = reference_outputs.built_outputs(out)
+    reference = reference_outputs.reference_outputs()
+    assert "summary.csv" in built and len(built) == len(reference)
+    diffs = reference_outputs.diff_outputs(built, reference)
+    assert not diffs, ("results differ from tests/reference/ (if intended: `gaitwatch reference update`):\n"
+                       + "".join(diffs)[:8000])
+
+
+def test_reference_diff_names_the_changed_number(tmp_path):
+    """The comparison finds a changed digit and says where; update then makes it the reference."""
+    ref = {"outputs/a.txt": "## check 1: x\nrmse_deg : 1.23\n", "summary.csv": "a,b\n1,2\n"}
+    built = {"outputs/a.txt": "## check 1: x\nrmse_deg : 1.24\n", "summary.csv": "a,b\n1,2\n"}
+    diffs = reference_outputs.diff_outputs(built, ref)
+    assert len(diffs) == 1 and "-rmse_deg : 1.23" in diffs[0] and "+rmse_deg : 1.24" in diffs[0]
+    assert reference_outputs.diff_outputs(ref, ref) == []
+    reference_outputs.update_reference(built, tmp_path)
+    assert reference_outputs.diff_outputs(built, reference_outputs.reference_outputs(tmp_path)) == []
