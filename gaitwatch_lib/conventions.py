@@ -23,7 +23,7 @@ Laboratory frame of the Qualisys system
     Qualisys exports are in mm in the capture volume's frame, **Z up**. The
     walking direction is the lab's ``+X`` by default; marker pitch functions
     take the forward axis and its sign as parameters
-    (:mod:`gaitwatch_lib.qualisys_pitch`).
+    (:mod:`gaitwatch_lib.validation.marker_pitch`).
 
 Signs of the signals
 --------------------

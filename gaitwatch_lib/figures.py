@@ -16,7 +16,7 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .atomic import atomic_path  # noqa: E402
+from gaitwatch_lib.atomic import atomic_path  # noqa: E402
 
 #: The project's one figure style (reports and paper figures).
 STYLE = {

@@ -48,7 +48,7 @@ A TOML document::
     notes = ""
 
 ``device_profile = "default"`` means the profile shipped with
-:mod:`gaitwatch_lib.device_profile` (the manual's 2013-12-10 constants), which
+:mod:`gaitwatch_lib.device.profile` (the manual's 2013-12-10 constants), which
 is what the lab would use; a simulated study's device has its own true
 constants, written to its truth folder.
 
@@ -78,8 +78,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .atomic import write_text_atomic
-from .errors import FileFormatError
+from gaitwatch_lib.atomic import write_text_atomic
+from gaitwatch_lib.errors import FileFormatError
 
 STUDY_FORMAT = "gaitwatch-study"
 STUDY_FORMAT_VERSION = 1
@@ -225,8 +225,8 @@ class Study:
         return tuple(t for t in self.trials if t.experiment == experiment)
 
     def profile(self):
-        """Load the study's device profile (:class:`~gaitwatch_lib.device_profile.DeviceProfile`)."""
-        from .device_profile import default_profile, load_profile
+        """Load the study's device profile (:class:`~gaitwatch_lib.device.profile.DeviceProfile`)."""
+        from gaitwatch_lib.device.profile import default_profile, load_profile
 
         if self.device_profile == "default":
             return default_profile()

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib import conventions as cv
-from gaitwatch_lib import quaternion_filters as qf
+from gaitwatch_lib.orientation.quaternion import filters as qf
 from gaitwatch_lib.benchmarks import broad
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.paths import shared_dir
-from gaitwatch_lib.peers import Q_ZUP_TO_ZDOWN, VQF_FILTERS
+from gaitwatch_lib.orientation.peers import Q_ZUP_TO_ZDOWN, VQF_FILTERS
 
 TRIAL = "02_undisturbed_slow_rotation_B"
 

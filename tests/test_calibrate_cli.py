@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from gaitwatch_lib.calibrate_cli import main
+from gaitwatch_lib.cli.calibrate import main
 from gaitwatch_lib.cli import main as gaitwatch_main
-from gaitwatch_lib.device_profile import LinearCal, default_profile, load_profile
-from gaitwatch_lib.recording import write_gaitwatch_mat
+from gaitwatch_lib.device.profile import LinearCal, default_profile, load_profile
+from gaitwatch_lib.io.recording import write_gaitwatch_mat
 
 from test_calibration import (FIELD_G, TRUE_ACC_X, TRUE_GYRO, TRUE_MAG, TRUE_TRUNK, _q, acc2_positions_signal,
                               gyro_turns_signal, hand_held_rotation, mag_random_motion, recording_with,
@@ -74,7 +74,7 @@ def test_ellipsoid_json_trunk_accelerometer(files, capsys):
 
 
 def test_ellipsoid_turned_by_hand_with_gyro_channels(tmp_path, capsys):
-    from gaitwatch_lib.device_profile import counts_from_ellipsoid, counts_from_gyro
+    from gaitwatch_lib.device.profile import counts_from_ellipsoid, counts_from_gyro
 
     base = default_profile()
     r = np.array([0.09, -0.01, 0.02])

@@ -11,15 +11,13 @@ import datetime as dt
 import numpy as np
 import pytest
 
-from gaitwatch_lib.calibration import (algebraic_ellipsoid, calibrate_biaxial_unit, calibrate_gyro,
-                                       calibrate_magnetometer, calibrate_trunk_accelerometer,
-                                       calibrate_two_position, fit_ellipsoid, find_turns,
-                                       profile_with_calibrations, recording_date, two_position_constants,
-                                       write_dated_profile)
-from gaitwatch_lib.device_profile import (EllipsoidCal, LinearCal, counts_from_acc, counts_from_ellipsoid,
-                                          counts_from_gyro, default_profile, load_profile)
+from gaitwatch_lib.calibration.sensors import (algebraic_ellipsoid, calibrate_biaxial_unit, calibrate_gyro,
+    calibrate_magnetometer, calibrate_trunk_accelerometer, calibrate_two_position, fit_ellipsoid, find_turns,
+    profile_with_calibrations, recording_date, two_position_constants, write_dated_profile)
+from gaitwatch_lib.device.profile import (EllipsoidCal, LinearCal, counts_from_acc, counts_from_ellipsoid,
+    counts_from_gyro, default_profile, load_profile)
 from gaitwatch_lib.errors import CalibrationError
-from gaitwatch_lib.recording import GaitWatchRecording, make_header, multiplex_magnetometer
+from gaitwatch_lib.io.recording import GaitWatchRecording, make_header, multiplex_magnetometer
 
 FS = 200.0
 TRUE_GYRO = LinearCal(k=-5.91, b=11603.0)
@@ -108,7 +106,7 @@ def mag_random_motion(cal=TRUE_MAG, n=6000, noise=3.0, seed=3, multiplexed=True)
     if not multiplexed:
         return raw, None
     ch23 = multiplex_magnetometer(raw)
-    from gaitwatch_lib.recording import demultiplex_magnetometer
+    from gaitwatch_lib.io.recording import demultiplex_magnetometer
     return demultiplex_magnetometer(ch23), ch23
 
 
@@ -208,7 +206,7 @@ def test_gyro_incomplete_turn_rejected():
 
 
 def test_clipped_mean_drops_the_tails_and_keeps_fractions():
-    from gaitwatch_lib.calibration import clipped_mean
+    from gaitwatch_lib.calibration.sensors import clipped_mean
 
     rng = np.random.default_rng(8)
     x = np.round(rng.normal(11600.4, 3.0, 4000))  # integer counts: the mode cannot give .4
@@ -445,7 +443,7 @@ def hand_held_rotation(r_m=(0.09, -0.01, 0.02), duration_s=90.0, fs_fine=2000.0,
 
 
 def test_rigid_body_matrices_match_finite_difference_physics():
-    from gaitwatch_lib.calibration import rigid_body_matrices
+    from gaitwatch_lib.calibration.sensors import rigid_body_matrices
 
     r = np.array([0.09, -0.01, 0.02])
     w, f_b, g_b = hand_held_rotation(r, duration_s=20.0)
@@ -616,7 +614,7 @@ def test_dated_profile_round_trip(tmp_path):
 def test_calibration_figures_are_returned_not_shown():
     from matplotlib.figure import Figure
 
-    from gaitwatch_lib import calibration_plots as cp
+    from gaitwatch_lib.calibration import plots as cp
 
     raw, _ = trunk_positions_signal(n_positions=12)
     acc = calibrate_trunk_accelerometer(raw, FS)
@@ -673,7 +671,7 @@ def _failures(rows, mag_vs_recording=False):
 
 def test_simulated_study_recovers_true_constants():
     _sim()
-    from gaitwatch_lib.calibration import evaluate_simulated_calibration
+    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
 
     sim = _sim()
     calib = [n for n, info in sim.MANOEUVRE_INFO.items() if info[0] == "calibration"]
@@ -685,7 +683,7 @@ def test_simulated_study_recovers_true_constants():
 
 def test_simulated_other_seed():
     _sim()
-    from gaitwatch_lib.calibration import evaluate_simulated_calibration
+    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
 
     rows = evaluate_simulated_calibration(7, names=SUBSET)
     assert _failures(rows, mag_vs_recording=True) == []
@@ -696,7 +694,7 @@ def test_simulated_other_seed():
 
 def test_simulated_twice_the_noise():
     _sim()
-    from gaitwatch_lib.calibration import evaluate_simulated_calibration
+    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
 
     rows = evaluate_simulated_calibration(STUDY_SEED, noise_scale=2.0, names=SUBSET)
     # every tolerance as at the study's noise (gyro bias 2 counts: every rest between the turns is used)
@@ -704,7 +702,7 @@ def test_simulated_twice_the_noise():
 
 
 def test_seed_ranges_and_summary():
-    from gaitwatch_lib.calibration import RecoveryRow, format_seed_summary, parse_seeds
+    from gaitwatch_lib.calibration.sensors import RecoveryRow, format_seed_summary, parse_seeds
 
     assert parse_seeds("1-3,7, 20131210") == [1, 2, 3, 7, 20131210]
     with pytest.raises(ValueError, match="'5-2' is not a seed"):
@@ -726,14 +724,14 @@ def test_seed_ranges_and_summary():
 
 def test_evaluation_rejects_unknown_manoeuvres():
     _sim()
-    from gaitwatch_lib.calibration import evaluate_simulated_calibration
+    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
 
     with pytest.raises(ValueError, match="not manoeuvres"):
         evaluate_simulated_calibration(1, names=["calib_nose_gyro_q"])
 
 
 def test_real_broad_accelerometer_sphere(real_data):
-    from gaitwatch_lib.calibration import evaluate_real_broad
+    from gaitwatch_lib.calibration.sensors import evaluate_real_broad
 
     path = real_data("broad/02_undisturbed_slow_rotation_B.hdf5")
     rows, cal = evaluate_real_broad(path)
@@ -750,7 +748,7 @@ def test_real_broad_accelerometer_sphere(real_data):
 
 
 def test_real_broad_sensitivity_grid(real_data):
-    from gaitwatch_lib.calibration import broad_sensitivity, format_sensitivity
+    from gaitwatch_lib.calibration.sensors import broad_sensitivity, format_sensitivity
 
     rows = broad_sensitivity(real_data("broad/02_undisturbed_slow_rotation_B.hdf5"), tolerances_ms2=(1.13, 9.0),
                              durations_s=(0.035,))

@@ -13,11 +13,11 @@ import pytest
 from matplotlib.colors import to_hex
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-from gaitwatch_lib import calibration_plots as cp
-from gaitwatch_lib import calibration_study as cs
-from gaitwatch_lib.axes import IdentificationTrial, identification_positions, identify_axes
-from gaitwatch_lib.calibration import RecoveryRow, calibrate_gyro
-from gaitwatch_lib.device_profile import default_profile, parse_profile, profile_to_toml
+from gaitwatch_lib.calibration import plots as cp
+from gaitwatch_lib.calibration import study as cs
+from gaitwatch_lib.calibration.axes import IdentificationTrial, identification_positions, identify_axes
+from gaitwatch_lib.calibration.sensors import RecoveryRow, calibrate_gyro
+from gaitwatch_lib.device.profile import default_profile, parse_profile, profile_to_toml
 from gaitwatch_lib.paths import default_study_manifest
 from gaitwatch_lib.study_manifest import load_study
 
@@ -217,7 +217,7 @@ def test_channel_map_toml_is_the_profiles_map():
 
 
 def test_simulated_recovery_table_uses_the_studys_seed(study, monkeypatch):
-    from gaitwatch_lib import calibration
+    from gaitwatch_lib.calibration import sensors as calibration
 
     seen = {}
 

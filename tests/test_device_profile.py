@@ -5,12 +5,11 @@ import datetime as dt
 import numpy as np
 import pytest
 
-from gaitwatch_lib.device_profile import (
-    EllipsoidCal, LinearCal, apply_ellipsoid, calibrate_recording, channel_table, counts_from_acc,
-    counts_from_ellipsoid, counts_from_gyro, default_profile, linear_calibration_table, load_profile,
-    write_profile)
+from gaitwatch_lib.device.profile import (EllipsoidCal, LinearCal, apply_ellipsoid, calibrate_recording,
+    channel_table, counts_from_acc, counts_from_ellipsoid, counts_from_gyro, default_profile,
+    linear_calibration_table, load_profile, write_profile)
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.recording import GaitWatchRecording, make_header, multiplex_magnetometer
+from gaitwatch_lib.io.recording import GaitWatchRecording, make_header, multiplex_magnetometer
 
 
 @pytest.fixture(scope="module")

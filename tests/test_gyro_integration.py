@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.gyro_integration import integrate_trapezoid
+from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
 
 
 def test_zero_rate_keeps_initial_angle():

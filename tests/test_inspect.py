@@ -1,4 +1,4 @@
-"""Tests of gaitwatch_lib.inspect_file.describe_file and ``gaitwatch inspect``."""
+"""Tests of gaitwatch_lib.io.inspect_file.describe_file and ``gaitwatch inspect``."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import pytest
 
 from gaitwatch_lib import cli
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.inspect_file import SUPPORTED_KINDS, describe_file
-from gaitwatch_lib.qualisys_io import MarkerData, write_qtm_mat, write_qtm_tsv
-from gaitwatch_lib.recording import (DEFAULT_CHANNEL_NAMES, GaitWatchRecording, make_header,
-                                     write_gaitwatch_mat, write_sd_dump)
+from gaitwatch_lib.io.inspect_file import SUPPORTED_KINDS, describe_file
+from gaitwatch_lib.io.qualisys import MarkerData, write_qtm_mat, write_qtm_tsv
+from gaitwatch_lib.io.recording import (DEFAULT_CHANNEL_NAMES, GaitWatchRecording, make_header,
+    write_gaitwatch_mat, write_sd_dump)
 
 # the real-data helper (skip locally, fail on CI when the data is missing)
 from test_qualisys_io import QTM_DIR, build_v73_qtm_mat, real_file  # noqa: E402

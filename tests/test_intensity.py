@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.intensity import fsd_intensity, ltsd_intensity
+from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity, ltsd_intensity
 
 
 def calm(n=3000, seed=1):
@@ -79,7 +79,7 @@ def test_bad_inputs():
 
 
 def test_chunked_processing_matches_single_chunk(monkeypatch):
-    import gaitwatch_lib.intensity as mod
+    import gaitwatch_lib.orientation.pitch.intensity as mod
 
     a = calm(5000)
     a[1500:1700] += 0.4 * np.sin(np.arange(200))

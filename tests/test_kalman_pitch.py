@@ -3,12 +3,10 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.gyro_integration import integrate_trapezoid
-from gaitwatch_lib.kalman_pitch import (
-    DEFAULT_CALM, DEFAULT_INTENSE, KalmanParams, PitchEstimate, acc_norm_obs_noise_deg,
-    check_uniform_time, gated_kalman_pitch, kalman_pitch, kalman_pitch_reference,
-    lab_gated_kalman_pitch, lab_kalman_pitch, lever_arm_acceleration_g, resample_uniform,
-    smooth_pitch)
+from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
+from gaitwatch_lib.orientation.pitch.kalman import (DEFAULT_CALM, DEFAULT_INTENSE, KalmanParams, PitchEstimate,
+    acc_norm_obs_noise_deg, check_uniform_time, gated_kalman_pitch, kalman_pitch, kalman_pitch_reference,
+    lab_gated_kalman_pitch, lab_kalman_pitch, lever_arm_acceleration_g, resample_uniform, smooth_pitch)
 
 FS = 100.0
 TRUE_BIAS = 2.0
@@ -45,7 +43,8 @@ def test_fast_equals_reference():
 
 
 def test_fast_equals_reference_on_wagyromag_trial(real_data):
-    from gaitwatch_lib.wagyromag import calibrate_wagyromag, load_wagyromag_calibration, read_wagyromag_csv
+    from gaitwatch_lib.datasets.wagyromag import (calibrate_wagyromag, load_wagyromag_calibration,
+        read_wagyromag_csv)
 
     d = real_data("wagyromag")
     tr = calibrate_wagyromag(read_wagyromag_csv(d / "pitch_fast_slow_01.CSV"), load_wagyromag_calibration(d))
@@ -342,7 +341,7 @@ def test_smoother_equals_textbook_rts_through_steady_stretches():
     # state (covariance held, no covariance row stored) in every long stretch,
     # interrupted by switches, observation gaps and a NaN rate: the smoother's
     # bookkeeping of the stored rows must still give the textbook RTS
-    from gaitwatch_lib import kalman_pitch as kp
+    from gaitwatch_lib.orientation.pitch import kalman as kp
 
     fast = KalmanParams(gyro_noise_dps=50.0, bias_walk_dps_per_s=2000.0, acc_noise_deg=1.0)
     fast_hot = KalmanParams(gyro_noise_dps=30.0, bias_walk_dps_per_s=1000.0, acc_noise_deg=4.0)

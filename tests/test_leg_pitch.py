@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.leg_pitch import METHODS, leg_pitch
+from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 
 FS = 200.0
 

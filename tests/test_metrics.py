@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
+from gaitwatch_lib.validation.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
 
 
 def test_agreement_numbers():

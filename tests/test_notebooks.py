@@ -18,9 +18,9 @@ import sys
 import nbformat
 import pytest
 
-from gaitwatch_lib import reference_outputs, reports
+from gaitwatch_lib.reports import reference as reference_outputs, runner as reports
 from gaitwatch_lib.paths import notebooks_dir
-from gaitwatch_lib.study_reports import after_reports, study_jobs
+from gaitwatch_lib.reports.jobs import after_reports, study_jobs
 
 NOTEBOOKS = sorted(notebooks_dir().glob("*.ipynb"))
 MAX_CODE_LINES = 16  # notebooks narrate and call the library; algorithms live in gaitwatch_lib

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib import conventions as cv
-from gaitwatch_lib import peers
+from gaitwatch_lib.orientation import peers
 
 FS = 100.0
 

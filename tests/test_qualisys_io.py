@@ -1,4 +1,4 @@
-"""Tests of the Qualisys marker-file readers and writers (gaitwatch_lib.qualisys_io)."""
+"""Tests of the Qualisys marker-file readers and writers (gaitwatch_lib.io.qualisys)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,8 @@ import scipy.io
 
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.paths import shared_dir
-from gaitwatch_lib.qualisys_io import (
-    MarkerData, MarkerNotFoundError, mat_variable_name, read_c3d, read_markers, read_qtm_mat,
-    read_qtm_tsv, write_qtm_mat, write_qtm_tsv)
+from gaitwatch_lib.io.qualisys import (MarkerData, MarkerNotFoundError, mat_variable_name, read_c3d, read_markers,
+    read_qtm_mat, read_qtm_tsv, write_qtm_mat, write_qtm_tsv)
 
 QTM_DIR = shared_dir() / "data" / "real" / "qtm"
 

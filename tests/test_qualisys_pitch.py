@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.qualisys_io import MarkerData, MarkerNotFoundError
-from gaitwatch_lib.qualisys_pitch import (
-    fill_gaps, line_pitch_deg, segment_marker_labels, segment_pitch, triangle_pitch_deg)
+from gaitwatch_lib.io.qualisys import MarkerData, MarkerNotFoundError
+from gaitwatch_lib.validation.marker_pitch import (fill_gaps, line_pitch_deg, segment_marker_labels,
+    segment_pitch, triangle_pitch_deg)
 
 
 def _segment(pitch_deg, length_mm=400.0, forward=np.array([1.0, 0, 0]), hip=(0.0, 0.0, 900.0)):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.quasi_static import (QuasiStaticPositions, detect_quasi_static, mode_1d,
-                                        positions_from_ranges)
+from gaitwatch_lib.calibration.quasi_static import (QuasiStaticPositions, detect_quasi_static, mode_1d,
+    positions_from_ranges)
 
 
 def _steps(levels, hold=500, ramp=40, noise=3.0, seed=0):
@@ -105,7 +105,7 @@ def test_bad_arguments_named():
 
 
 def test_still_core_trims_the_slow_start_and_end_of_the_moves():
-    from gaitwatch_lib.quasi_static import noise_sigma, still_core
+    from gaitwatch_lib.calibration.quasi_static import noise_sigma, still_core
 
     # slow ramps (200 samples over 60 counts): the lab's 30-count tolerance takes in half of each
     levels = [[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [0.0, 0.0, 0.0]]

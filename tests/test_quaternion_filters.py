@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib import conventions as cv
-from gaitwatch_lib import quaternion_filters as qf
-from gaitwatch_lib.peers import VQF_FILTERS
+from gaitwatch_lib.orientation.quaternion import filters as qf
+from gaitwatch_lib.orientation.peers import VQF_FILTERS
 
 FS = 100.0
 ALL_FILTERS = {**qf.QUATERNION_FILTERS, **VQF_FILTERS}

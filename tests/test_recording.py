@@ -7,9 +7,8 @@ import pytest
 import scipy.io
 
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.recording import (
-    GaitWatchRecording, demultiplex_magnetometer, header_table, make_header, multiplex_magnetometer,
-    read_gaitwatch_mat, read_recording, read_sd_dump, remove_spikes, split_magnetometer,
+from gaitwatch_lib.io.recording import (GaitWatchRecording, demultiplex_magnetometer, header_table, make_header,
+    multiplex_magnetometer, read_gaitwatch_mat, read_recording, read_sd_dump, remove_spikes, split_magnetometer,
     write_gaitwatch_mat, write_sd_dump)
 
 

@@ -6,8 +6,8 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
-from gaitwatch_lib import reports
-from gaitwatch_lib.provenance import record, sha256_file
+from gaitwatch_lib.reports import runner as reports
+from gaitwatch_lib.reports.provenance import record, sha256_file
 
 
 def test_latex_to_mathml():
@@ -52,7 +52,7 @@ def test_run_job_builds_then_skips(tmp_path, monkeypatch):
     nb = new_notebook(metadata={"kernelspec": {"name": "gaitwatch", "display_name": "x", "language": "python"}})
     params = new_code_cell("x = 1")
     params.metadata["tags"] = ["parameters"]
-    nb.cells = [params, new_code_cell("from gaitwatch_lib.reports import publish_summary\n"
+    nb.cells = [params, new_code_cell("from gaitwatch_lib.reports.runner import publish_summary\n"
                                       "publish_summary(double=2 * x)\nprint(2 * x)")]
     nbformat.write(nb, nbdir / "t.ipynb")
     monkeypatch.setattr(reports, "notebooks_dir", lambda: nbdir)

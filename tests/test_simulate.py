@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib.conventions import leg_pitch_from_acc_deg
-from gaitwatch_lib.device_profile import LEG_UNITS, calibrate_recording, default_profile
+from gaitwatch_lib.device.profile import LEG_UNITS, calibrate_recording, default_profile
 from gaitwatch_lib.paths import default_study_manifest
-from gaitwatch_lib.qualisys_io import write_qtm_mat
-from gaitwatch_lib.qualisys_pitch import line_pitch_deg
-from gaitwatch_lib.recording import read_gaitwatch_mat, write_gaitwatch_mat
+from gaitwatch_lib.io.qualisys import write_qtm_mat
+from gaitwatch_lib.validation.marker_pitch import line_pitch_deg
+from gaitwatch_lib.io.recording import read_gaitwatch_mat, write_gaitwatch_mat
 from gaitwatch_lib.simulate import simulate_trial, true_device_profile
 from gaitwatch_lib.simulate.body import G_MS2, rot_y
 from gaitwatch_lib.simulate.imu import FS_GW_HZ, ideal_signals, simulate_units, earth_field_n
@@ -112,7 +112,7 @@ def test_unit_at_rest_reads_plus_one_g_on_z_and_pitch_zero():
 
 
 def _rec(counts):
-    from gaitwatch_lib.recording import GaitWatchRecording, make_header
+    from gaitwatch_lib.io.recording import GaitWatchRecording, make_header
 
     return GaitWatchRecording(make_header(counts.shape[0], FS_GW_HZ), counts)
 
@@ -322,7 +322,7 @@ def test_magnetometer_turn_keeps_the_vertical_axis_constant():
 
 def test_realism_lab_kf_errors_match_the_lab_treadmill_study():
     """Reference facts section 6 (4 km/h, mean of 4 leg segments): acc 22.48, KF 4.36 deg; each within 2x."""
-    from gaitwatch_lib.simulate.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, trial_realism
+    from gaitwatch_lib.benchmarks.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, trial_realism
 
     study = load_study(default_study_manifest())
     profile = study.profile()
@@ -337,7 +337,7 @@ def test_realism_lab_kf_errors_match_the_lab_treadmill_study():
 
 def test_another_seed_is_equally_realistic():
     """A different seed: different data, the same order of difficulty (in memory, no files)."""
-    from gaitwatch_lib.simulate.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, recording_realism
+    from gaitwatch_lib.benchmarks.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, recording_realism
 
     for exp in ("normal_gait", "fast_walking"):
         rec, _, truth = simulate_trial(exp, seed=7)
@@ -359,7 +359,7 @@ def test_truth_files_round_trip(tmp_path, short_gait):
 
 
 def test_simulate_cli_rejects_bad_arguments(tmp_path):
-    from gaitwatch_lib.simulate_cli import main
+    from gaitwatch_lib.cli.simulate import main
 
     with pytest.raises(ValueError, match="n_subjects"):
         main([str(tmp_path / "s"), "--subjects", "0"])

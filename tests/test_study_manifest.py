@@ -9,7 +9,7 @@ import pytest
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.paths import default_study_manifest
 from gaitwatch_lib.study_manifest import (EXPERIMENTS, ManoeuvreRecording, SimulationInfo, Study, Subject,
-                                          Trial, load_study, write_study)
+    Trial, load_study, write_study)
 
 
 def _files(root: Path, *names):

@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gaitwatch_lib import notebook, study_summary
+from gaitwatch_lib.reports import notebook, summary as study_summary
 from gaitwatch_lib.benchmarks import gaitmap
-from gaitwatch_lib.validation import validate_trial
+from gaitwatch_lib.validation.trial import validate_trial
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_figures_are_deterministic(two_trials, tmp_path):
 
 
 def test_study_run_goes_on_and_fails_at_the_end(tmp_path, capsys):
-    from gaitwatch_lib.study_cli import run_study
+    from gaitwatch_lib.cli.study import run_study
     from gaitwatch_lib.study_manifest import load_study, write_study
 
     st = notebook.open_study()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib.errors import SynchronisationError
-from gaitwatch_lib.synchronisation import estimate_sync, resample_onto
+from gaitwatch_lib.validation.synchronisation import estimate_sync, resample_onto
 
 SEGS = ("left_thigh", "left_shank", "right_thigh", "right_shank")
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.kalman_pitch import KalmanParams, kalman_pitch
-from gaitwatch_lib.tuning import optimise_per_trial, tune_parameters
+from gaitwatch_lib.orientation.pitch.kalman import KalmanParams, kalman_pitch
+from gaitwatch_lib.tuning.search import optimise_per_trial, tune_parameters
 
 
 def make_trials(n_trials=3, n=1500):

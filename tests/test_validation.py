@@ -5,10 +5,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gaitwatch_lib import notebook
-from gaitwatch_lib.leg_pitch import METHODS
-from gaitwatch_lib.qualisys_io import MarkerData, read_markers, write_qtm_mat
-from gaitwatch_lib.validation import SEGMENTS, load_truth_pitch, validate_trial
+from gaitwatch_lib.reports import notebook
+from gaitwatch_lib.orientation.leg_pitch import METHODS
+from gaitwatch_lib.io.qualisys import MarkerData, read_markers, write_qtm_mat
+from gaitwatch_lib.validation.trial import SEGMENTS, load_truth_pitch, validate_trial
 
 
 @pytest.fixture(scope="module")

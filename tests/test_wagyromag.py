@@ -9,9 +9,8 @@ import pytest
 import scipy.io
 
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.wagyromag import (
-    FROZEN_PARAMS, METHODS, WAGYROMAG_COLUMNS, calibrate_wagyromag, estimate_pitch,
-    imu_frame_signals, load_wagyromag_calibration, read_wagyromag_csv, rig_pitch_from_gravity_deg,
+from gaitwatch_lib.datasets.wagyromag import (FROZEN_PARAMS, METHODS, WAGYROMAG_COLUMNS, calibrate_wagyromag,
+    estimate_pitch, imu_frame_signals, load_wagyromag_calibration, read_wagyromag_csv, rig_pitch_from_gravity_deg,
     rig_pitch_from_quat_deg, score_rmse_deg)
 
 

@@ -12,22 +12,11 @@ filters) run in the same process so that their figures stand side by side.
 
 from __future__ import annotations
 
-import importlib
 import json
 import sys
-
-NAMES = ("wagyromag", "broad", "speed", "gaitmap")
-
 
 def emit(record: dict, out=None) -> None:
     """Print one benchmark record as a JSON line (floats rounded to 6 significant digits)."""
     rec = {k: (float(f"{v:.6g}") if isinstance(v, float) else v) for k, v in record.items()}
     print(json.dumps(rec), file=out or sys.stdout, flush=True)
 
-
-def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in NAMES:
-        print(f"usage: gaitwatch bench {{{','.join(NAMES)}}} [ARGS]", file=sys.stderr)
-        return 2
-    mod = importlib.import_module(f"gaitwatch_lib.benchmarks.{argv[0]}")
-    return int(mod.main(argv[1:]) or 0)

@@ -4,8 +4,8 @@
 (Laidig et al., "BROAD - A Benchmark for Robust Inertial Orientation
 Estimation", Data 6(7), 2021, CC-BY-4.0), converts it to the project's
 convention (:mod:`gaitwatch_lib.conventions`), runs the accelerometer-only
-pitch, every filter of :data:`gaitwatch_lib.quaternion_filters.QUATERNION_FILTERS`
-and the vqf peers of :data:`gaitwatch_lib.peers.VQF_FILTERS` in the same
+pitch, every filter of :data:`gaitwatch_lib.orientation.quaternion.filters.QUATERNION_FILTERS`
+and the vqf peers of :data:`gaitwatch_lib.orientation.peers.VQF_FILTERS` in the same
 process, and prints one JSON line per trial and method::
 
     {"trial": "02_undisturbed_slow_rotation_B", "method": "mekf-offline", "rmse_deg": ..., "n_scored": ...}
@@ -21,7 +21,7 @@ Conversion: BROAD's ``imu_acc`` is specific force in m/s^2, so the
 gravity-positive reading in g is ``-imu_acc / 9.80665``; ``imu_gyr`` is
 already body-frame rad/s; ``opt_quat`` (w, x, y, z) rotates IMU coordinates
 into ENU (z up) and becomes ``[0, 1, 0, 0] * opt_quat`` in the project's
-z-down frame (derivation in :mod:`gaitwatch_lib.peers`).
+z-down frame (derivation in :mod:`gaitwatch_lib.orientation.peers`).
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..conventions import STANDARD_GRAVITY_MS2, quat_pitch_deg, trunk_pitch_roll_from_acc_deg
-from ..errors import FileFormatError
-from . import emit
+from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2, quat_pitch_deg, trunk_pitch_roll_from_acc_deg
+from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.benchmarks import emit
 
 ACC_ONLY = "accelerometer-only"
 
@@ -92,7 +92,7 @@ def load_broad_trial(path) -> BroadTrial:
     """
     import h5py
 
-    from ..peers import vqf_to_project_quat
+    from gaitwatch_lib.orientation.peers import vqf_to_project_quat
 
     path = Path(path)
     if not path.is_file():
@@ -165,8 +165,8 @@ def pitch_rmse_deg(pitch_deg, ref_pitch_deg, mask):
 
 def methods():
     """Name -> f(gyro_rps, acc_g, fs_hz) -> quaternions: our filters, then the vqf peers."""
-    from ..peers import VQF_FILTERS
-    from ..quaternion_filters import QUATERNION_FILTERS
+    from gaitwatch_lib.orientation.peers import VQF_FILTERS
+    from gaitwatch_lib.orientation.quaternion.filters import QUATERNION_FILTERS
 
     return {**QUATERNION_FILTERS, **VQF_FILTERS}
 

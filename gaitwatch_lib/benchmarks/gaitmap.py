@@ -10,7 +10,7 @@ validation runs on it:
    (:mod:`gaitwatch_lib.conventions`: X towards the toes, Y right, Z down,
    gravity-positive accelerometer in g), a rotation of 180 deg about x;
 2. the foot pitch from the markers is the elevation of the heel-to-toe line;
-3. the clocks are synchronised by :func:`gaitwatch_lib.synchronisation.estimate_sync`
+3. the clocks are synchronised by :func:`gaitwatch_lib.validation.synchronisation.estimate_sync`
    from the gyro rate and the marker pitch (the streams start together, so
    the offset found should be 0; ``--shift-s`` removes that much of the start
    of the marker stream to show that a known offset is found);
@@ -35,14 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..conventions import STANDARD_GRAVITY_MS2, quat_pitch_deg
-from ..errors import FileFormatError
-from ..leg_pitch import pitch_acc, pitch_inertial, pitch_kf, pitch_smoother
-from ..metrics import agreement, quiet_period, static_offset_deg
-from ..peers import vqf_orientation
-from ..quaternion_filters import mekf_orientation
-from ..synchronisation import estimate_sync
-from . import emit
+from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2, quat_pitch_deg
+from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.orientation.leg_pitch import pitch_acc, pitch_inertial, pitch_kf, pitch_smoother
+from gaitwatch_lib.validation.metrics import agreement, quiet_period, static_offset_deg
+from gaitwatch_lib.orientation.peers import vqf_orientation
+from gaitwatch_lib.orientation.quaternion.filters import mekf_orientation
+from gaitwatch_lib.validation.synchronisation import estimate_sync
+from gaitwatch_lib.benchmarks import emit
 
 IMU_RATE_HZ = 204.8
 MOCAP_RATE_HZ = 100.0

@@ -26,7 +26,7 @@ bias and noise, gravity-positive accelerometer with motion noise; see
 
 Peers in the same run: ``vqf-batch``, ``vqf-offline`` and ``python-loop-kf``,
 a plain Python float loop of the same 2-state filter as ``kf``. Every
-quaternion filter of :data:`gaitwatch_lib.quaternion_filters.QUATERNION_FILTERS`
+quaternion filter of :data:`gaitwatch_lib.orientation.quaternion.filters.QUATERNION_FILTERS`
 is included when that module is importable (a note goes to stderr if not).
 The gated filters use the FSD mask of the recording (computed once,
 untimed; ``fsd-intensity`` times the detector itself). An estimator too
@@ -43,7 +43,7 @@ import tracemalloc
 
 import numpy as np
 
-from . import emit
+from gaitwatch_lib.benchmarks import emit
 
 FS_HZ = 100.0
 
@@ -87,7 +87,7 @@ def synthetic_recording(n_samples: int = 1_000_000, seed: int = 42, fs_hz: float
 
 
 def python_loop_kf(gyro_dps, acc_pitch_deg, fs_hz, q_angle, q_bias, r):
-    """The 2-state filter of :func:`gaitwatch_lib.kalman_pitch.kalman_pitch` as a plain Python float loop.
+    """The 2-state filter of :func:`gaitwatch_lib.orientation.pitch.kalman.kalman_pitch` as a plain Python float loop.
 
     The peer for the speed benchmark (what a straightforward Python port
     costs); returns the angle as a list of floats.
@@ -122,10 +122,10 @@ def _estimators():
     """name -> (function(gyro_dps, acc_g, n) -> result, needs-prefix-ok)."""
     import vqf
 
-    from ..intensity import fsd_intensity
-    from ..kalman_pitch import (KalmanParams, gated_kalman_pitch, kalman_pitch,
-                                lab_gated_kalman_pitch, lab_kalman_pitch, smooth_pitch)
-    from ..conventions import leg_pitch_from_acc_deg, specific_force_from_gravity_positive
+    from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
+    from gaitwatch_lib.orientation.pitch.kalman import (KalmanParams, gated_kalman_pitch, kalman_pitch,
+        lab_gated_kalman_pitch, lab_kalman_pitch, smooth_pitch)
+    from gaitwatch_lib.conventions import leg_pitch_from_acc_deg, specific_force_from_gravity_positive
 
     params = KalmanParams(gyro_noise_dps=0.5, bias_walk_dps_per_s=0.05, acc_noise_deg=2.0)
     qa, qb = params.q_diag(FS_HZ)
@@ -165,11 +165,11 @@ def _estimators():
 
 
 def _extra_estimators():
-    from ..intensity import fsd_intensity
+    from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
 
     out = {"fsd-intensity": lambda g, a: fsd_intensity(np.hypot(a[:, 0], a[:, 2]))}
     try:
-        from ..quaternion_filters import QUATERNION_FILTERS
+        from gaitwatch_lib.orientation.quaternion.filters import QUATERNION_FILTERS
     except ImportError as exc:
         print(f"gaitwatch bench speed: note: quaternion filters not available ({exc}); skipped",
               file=sys.stderr)

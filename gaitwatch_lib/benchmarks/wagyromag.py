@@ -1,7 +1,7 @@
 """``gaitwatch bench wagyromag DIR [--tune] [--train 01,...]``: pitch RMSE on the lab's Wagyromag rig.
 
 Loads every ``pitch_fast_slow_*.CSV`` of ``DIR`` (calibration files from the
-same folder, see :mod:`gaitwatch_lib.wagyromag`) and prints one JSON line per
+same folder, see :mod:`gaitwatch_lib.datasets.wagyromag`) and prints one JSON line per
 trial and method::
 
     {"trial": "01", "method": "kf", "rmse_deg": 2.9}
@@ -12,15 +12,15 @@ absolute reference, no offset removed, as the lab scored.
 
 Methods and their parameters:
 
-- every method of :data:`gaitwatch_lib.wagyromag.METHODS` (our estimators and
+- every method of :data:`gaitwatch_lib.datasets.wagyromag.METHODS` (our estimators and
   vqf offline, ``vqf-...``) with the parameters FROZEN in
-  :data:`gaitwatch_lib.wagyromag.FROZEN_PARAMS` (tuned on trials 01-08 only);
+  :data:`gaitwatch_lib.datasets.wagyromag.FROZEN_PARAMS` (tuned on trials 01-08 only);
 - the lab's filters (``lab-...-optimised-per-trial``) with their
   ``(alpha, beta)`` optimised on each scored trial itself
-  (:func:`gaitwatch_lib.tuning.optimise_per_trial`), as the lab's paper did:
+  (:func:`gaitwatch_lib.tuning.search.optimise_per_trial`), as the lab's paper did:
   an optimistic figure, not a validation.
 
-``--tune`` re-runs :func:`gaitwatch_lib.tuning.tune_parameters` for every
+``--tune`` re-runs :func:`gaitwatch_lib.tuning.search.tune_parameters` for every
 method with parameters on the trials named by ``--train`` (default 01-08)
 and prints one JSON line per method with the parameters: that is the
 command that produced ``FROZEN_PARAMS``.
@@ -34,7 +34,7 @@ import sys
 
 import numpy as np
 
-from . import emit
+from gaitwatch_lib.benchmarks import emit
 
 
 def _parse(argv):
@@ -52,8 +52,8 @@ def _parse(argv):
 
 def tune_all(trials, methods=None):
     """Tune every method with parameters on ``trials``; yield ``(name, TuningResult)``."""
-    from ..tuning import tune_parameters
-    from ..wagyromag import METHODS, score_rmse_deg
+    from gaitwatch_lib.tuning.search import tune_parameters
+    from gaitwatch_lib.datasets.wagyromag import METHODS, score_rmse_deg
 
     for name, (fn, initial, linear) in METHODS.items():
         if not initial or (methods and name not in methods):
@@ -64,9 +64,9 @@ def tune_all(trials, methods=None):
 
 
 def main(argv) -> int:
-    from ..tuning import optimise_per_trial
-    from ..wagyromag import (FROZEN_PARAMS, LAB_METHODS, METHODS, load_wagyromag_trials,
-                             score_rmse_deg)
+    from gaitwatch_lib.tuning.search import optimise_per_trial
+    from gaitwatch_lib.datasets.wagyromag import (FROZEN_PARAMS, LAB_METHODS, METHODS, load_wagyromag_trials,
+        score_rmse_deg)
 
     args = _parse(argv)
     trials = load_wagyromag_trials(args.dir)

@@ -18,10 +18,10 @@ Modules, in the order data flows:
 Frames and signs: :mod:`gaitwatch_lib.conventions`.
 """
 
-from .device import true_device_profile
-from .manoeuvres import MANOEUVRE_INFO, MANOEUVRES, simulate_manoeuvre
-from .study import load_truth, simulate_study
-from .trials import simulate_trial
+from gaitwatch_lib.simulate.device import true_device_profile
+from gaitwatch_lib.simulate.manoeuvres import MANOEUVRE_INFO, MANOEUVRES, simulate_manoeuvre
+from gaitwatch_lib.simulate.study import load_truth, simulate_study
+from gaitwatch_lib.simulate.trials import simulate_trial
 
 __all__ = ["MANOEUVRES", "MANOEUVRE_INFO", "load_truth", "simulate_manoeuvre", "simulate_study",
            "simulate_trial", "true_device_profile"]

@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..device_profile import DeviceProfile, EllipsoidCal, LinearCal, default_profile
+from gaitwatch_lib.device.profile import DeviceProfile, EllipsoidCal, LinearCal, default_profile
 
 
 def _scale_error(rng: np.random.Generator) -> float:
@@ -44,7 +44,7 @@ def true_device_profile(seed: int) -> DeviceProfile:
     Examples
     --------
     >>> from gaitwatch_lib.simulate import true_device_profile
-    >>> from gaitwatch_lib.device_profile import default_profile
+    >>> from gaitwatch_lib.device.profile import default_profile
     >>> p = true_device_profile(1)
     >>> e = p.gyro["left_shank"]["y"].k / default_profile().gyro["left_shank"]["y"].k - 1
     >>> print(0.01 <= abs(e) <= 0.03)

@@ -20,9 +20,9 @@ at 200 Hz, white noise, flicker (1/f-like: a sum of Gauss-Markov processes),
 a turn-on bias and a random-walk gyro bias, saturation at the sensor's range,
 and quantisation to int16 counts through the inverse of the device's TRUE
 calibration constants (eq. 3.22-3.25 inverted:
-:func:`~gaitwatch_lib.device_profile.counts_from_acc`, ``counts_from_gyro``,
+:func:`~gaitwatch_lib.device.profile.counts_from_acc`, ``counts_from_gyro``,
 ``counts_from_ellipsoid``); channel 23 is multiplexed
-(:func:`~gaitwatch_lib.recording.multiplex_magnetometer`).
+(:func:`~gaitwatch_lib.io.recording.multiplex_magnetometer`).
 """
 
 from __future__ import annotations
@@ -34,10 +34,9 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from ..device_profile import (DeviceProfile, counts_from_acc, counts_from_ellipsoid,
-                              counts_from_gyro)
-from ..recording import multiplex_magnetometer
-from .body import FS_SIM_HZ, G_MS2, LEG_UNITS
+from gaitwatch_lib.device.profile import DeviceProfile, counts_from_acc, counts_from_ellipsoid, counts_from_gyro
+from gaitwatch_lib.io.recording import multiplex_magnetometer
+from gaitwatch_lib.simulate.body import FS_SIM_HZ, G_MS2, LEG_UNITS
 
 FS_GW_HZ = 200
 DECIMATE = FS_SIM_HZ // FS_GW_HZ

@@ -30,12 +30,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..device_profile import DeviceProfile
-from ..recording import GaitWatchRecording, make_header
-from .body import (ALL_UNITS, FS_SIM_HZ, LEG_UNITS, rot_x, rot_y, rot_z, smooth_noise, smoothstep)
-from .device import true_device_profile
-from .imu import DECIMATE, FS_GW_HZ, earth_field_n, simulate_units
-from .trials import STUDY_START, _rng
+from gaitwatch_lib.device.profile import DeviceProfile
+from gaitwatch_lib.io.recording import GaitWatchRecording, make_header
+from gaitwatch_lib.simulate.body import (ALL_UNITS, FS_SIM_HZ, LEG_UNITS, rot_x, rot_y, rot_z, smooth_noise,
+    smoothstep)
+from gaitwatch_lib.simulate.device import true_device_profile
+from gaitwatch_lib.simulate.imu import DECIMATE, FS_GW_HZ, earth_field_n, simulate_units
+from gaitwatch_lib.simulate.trials import STUDY_START, _rng
 
 GYRO_AXES = {"left_thigh": "y", "left_shank": "y", "right_thigh": "y", "right_shank": "y",
              "left_arm": "xy", "right_arm": "xy", "trunk": "xyz"}

@@ -27,8 +27,8 @@ import datetime as _dt
 
 import numpy as np
 
-from ..qualisys_io import MarkerData
-from .body import FS_SIM_HZ, BodyMotion, impact_kernel, impact_train, rot_x, rot_y
+from gaitwatch_lib.io.qualisys import MarkerData
+from gaitwatch_lib.simulate.body import FS_SIM_HZ, BodyMotion, impact_kernel, impact_train, rot_x, rot_y
 
 SEGMENTS = ("thigh", "shank")
 #: Marker positions in the segment frame of a RIGHT segment (m): x anterior, y lateral, z distal.

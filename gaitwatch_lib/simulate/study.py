@@ -25,22 +25,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path, write_text_atomic
-from ..device_profile import write_profile
-from ..qualisys_io import MarkerData, write_qtm_mat, write_qtm_tsv
-from ..recording import make_header, write_gaitwatch_mat
-from ..study_manifest import (EXPERIMENTS, ManoeuvreRecording, SimulationInfo, Study, Subject, Trial,
-                              write_study)
-from .body import Anthropometry
-from .device import true_device_profile
-from .manoeuvres import MANOEUVRE_INFO, MANOEUVRES, simulate_manoeuvre
-from .trials import STUDY_START, _rng, simulate_trial
+from gaitwatch_lib.atomic import atomic_path, write_text_atomic
+from gaitwatch_lib.device.profile import write_profile
+from gaitwatch_lib.io.qualisys import MarkerData, write_qtm_mat, write_qtm_tsv
+from gaitwatch_lib.io.recording import make_header, write_gaitwatch_mat
+from gaitwatch_lib.io.truth import TRUTH_FORMAT, load_truth  # noqa: F401 (load_truth: the reader of what this writes)
+from gaitwatch_lib.study_manifest import (EXPERIMENTS, ManoeuvreRecording, SimulationInfo, Study, Subject,
+    Trial, write_study)
+from gaitwatch_lib.simulate.body import Anthropometry
+from gaitwatch_lib.simulate.device import true_device_profile
+from gaitwatch_lib.simulate.manoeuvres import MANOEUVRE_INFO, MANOEUVRES, simulate_manoeuvre
+from gaitwatch_lib.simulate.trials import STUDY_START, _rng, simulate_trial
 
 #: Version of the generator, written to the manifest's [simulation] table.
 GENERATOR_VERSION = "gaitwatch_lib.simulate 1"
 #: Seed of the committed default study.
 DEFAULT_SEED = 20131210
-TRUTH_FORMAT = "gaitwatch-simulation-truth"
 
 
 def write_npz(path, arrays: dict, overwrite: bool = False) -> Path:
@@ -182,26 +182,6 @@ def write_manoeuvre_truth(truth: dict, stem: Path, overwrite: bool = False) -> P
         overwrite)
 
 
-def load_truth(path) -> dict:
-    """Read a truth ``.toml`` and its ``.npz`` arrays into one dict (for tests and reports).
-
-    Returns the TOML document with an ``"arrays"`` entry replaced by a dict
-    ``name -> ndarray`` (names like ``"pitch_deg/left_shank"``).
-    """
-    import tomllib
-
-    path = Path(path)
-    with open(path, "rb") as fh:
-        doc = tomllib.load(fh)
-    if doc.get("format") != TRUTH_FORMAT:
-        from ..errors import FileFormatError
-
-        raise FileFormatError(path, f"format is {doc.get('format')!r}; expected {TRUTH_FORMAT!r}")
-    with np.load(path.parent / doc["arrays"]) as z:
-        doc["arrays"] = {k: z[k] for k in z.files}
-    return doc
-
-
 def _quantise_markers(mk: MarkerData) -> MarkerData:
     """Round coordinates to 1/64 mm and residuals to 1/16 mm (far below the noise): files compress."""
     pos = np.round(np.asarray(mk.positions_mm) * 64.0) / 64.0
@@ -316,6 +296,6 @@ def simulate_study(out_dir, seed: int = DEFAULT_SEED, n_subjects: int = 1, trial
                               "chapter 2 and 3 manoeuvres and one trial of each chapter 5 experiment. "
                               "Truth in truth/ (never read by the processing).")
     write_study(study, manifest, overwrite=overwrite)
-    from ..study_manifest import load_study
+    from gaitwatch_lib.study_manifest import load_study
 
     return load_study(manifest)

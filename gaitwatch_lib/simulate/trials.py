@@ -16,15 +16,15 @@ import zlib
 
 import numpy as np
 
-from ..device_profile import DeviceProfile
-from ..recording import GaitWatchRecording, make_header
-from ..study_manifest import EXPERIMENTS
-from .body import (FS_SIM_HZ, LEG_UNITS, Anthropometry, GaitPlan, gait_motion, impact_kernel,
-                   impact_train, jumping_motion, leg_swing_motion, rot_x, rot_y, rot_z,
-                   sagittal_pitch_deg, unit_poses, window)
-from .device import true_device_profile
-from .imu import DECIMATE, FS_GW_HZ, earth_field_n, simulate_units
-from .markers import capture, marker_labels, marker_trajectories, placement_rotations
+from gaitwatch_lib.device.profile import DeviceProfile
+from gaitwatch_lib.io.recording import GaitWatchRecording, make_header
+from gaitwatch_lib.study_manifest import EXPERIMENTS
+from gaitwatch_lib.simulate.body import (FS_SIM_HZ, LEG_UNITS, Anthropometry, GaitPlan, gait_motion,
+    impact_kernel, impact_train, jumping_motion, leg_swing_motion, rot_x, rot_y, rot_z, sagittal_pitch_deg,
+    unit_poses, window)
+from gaitwatch_lib.simulate.device import true_device_profile
+from gaitwatch_lib.simulate.imu import DECIMATE, FS_GW_HZ, earth_field_n, simulate_units
+from gaitwatch_lib.simulate.markers import capture, marker_labels, marker_trajectories, placement_rotations
 
 #: Nominal Qualisys frame rate of the simulated lab (Hz).
 QUALISYS_RATE_HZ = 100.0

@@ -1,0 +1,142 @@
+"""Is the simulation as hard as real data? The lab's fixed KF against the simulation's truth.
+
+The lab's treadmill study (reference facts, section 6) scored its fixed
+2-state Kalman filter (legs: ``alpha = 1000``, ``beta = 0.001``, section 4)
+and the accelerometer-only pitch against Qualisys: at 4 km/h 22.48 degrees
+(accelerometer) and 4.36 degrees (KF) RMSE, mean over the four leg segments,
+after removing the offset over the first 2 s. :func:`realism_table` does the
+same on a simulated study, against the simulation's true pitch: if the
+simulation were too easy the numbers would be far smaller.
+
+Command::
+
+    python -m gaitwatch_lib.benchmarks.realism data/default_study/study.toml
+
+prints the RMSE of every experiment and leg segment.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from gaitwatch_lib.conventions import leg_pitch_from_acc_deg
+from gaitwatch_lib.device.profile import LEG_UNITS, calibrate_recording
+from gaitwatch_lib.orientation.pitch.kalman import lab_kalman_pitch
+from gaitwatch_lib.io.recording import read_gaitwatch_mat
+from gaitwatch_lib.study_manifest import load_study
+from gaitwatch_lib.io.truth import load_truth
+
+#: The lab's leg parameters of its fixed KF (reference facts, section 4).
+LAB_ALPHA, LAB_BETA = 1000.0, 0.001
+#: The lab's treadmill results at 4 km/h, mean of the four leg segments (section 6).
+LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG = 22.48, 4.36
+
+
+def offset_removed_rmse_deg(estimate_deg, truth_deg, fs_hz: float, offset_s: float = 2.0) -> float:
+    """RMSE (deg) after removing the mean difference over the first ``offset_s`` seconds.
+
+    Parameters
+    ----------
+    estimate_deg, truth_deg : array_like, shape (n,)
+        Pitch in degrees on the same time axis.
+    fs_hz : float
+        Sampling rate (Hz).
+    offset_s : float, default 2
+        Length of the initial (quiet standing) window whose mean error is removed.
+
+    Returns
+    -------
+    float
+        ``sqrt(mean((e - mean(e[:offset]))^2))`` over the samples after the window,
+        with ``e = estimate - truth``.
+    """
+    e = np.asarray(estimate_deg, dtype=float) - np.asarray(truth_deg, dtype=float)
+    k = int(round(offset_s * fs_hz))
+    if not 0 < k < e.size:
+        raise ValueError(f"offset_s={offset_s!r}: the recording has only {e.size / fs_hz:.1f} s")
+    e = e - np.mean(e[:k])
+    return float(np.sqrt(np.mean(e[k:] ** 2)))
+
+
+def recording_realism(rec, true_pitch_deg: dict, profile) -> dict:
+    """Accelerometer-only and lab-KF pitch RMSE (deg) of each leg unit of one recording.
+
+    Parameters
+    ----------
+    rec : GaitWatchRecording
+    true_pitch_deg : dict unit -> (n,) true pitch on the recording's time axis (deg)
+    profile : DeviceProfile
+        The calibration the lab would apply (the study's profile).
+
+    Returns
+    -------
+    dict unit -> (acc_rmse_deg, kf_rmse_deg)
+        See :func:`offset_removed_rmse_deg`; the KF is the lab's
+        (:func:`~gaitwatch_lib.orientation.pitch.kalman.lab_kalman_pitch`, alpha 1000, beta 0.001)
+        on the lab's accelerometer pitch ``atan2(-a_x, a_z)``.
+    """
+    cal = calibrate_recording(rec, profile)
+    out = {}
+    for unit in LEG_UNITS:
+        gyro, ax, az = cal.leg_pitch_inputs(unit)
+        acc_pitch = leg_pitch_from_acc_deg(ax, az)
+        kf = lab_kalman_pitch(gyro, acc_pitch, rec.fs_hz, LAB_ALPHA, LAB_BETA).pitch_deg
+        true = np.asarray(true_pitch_deg[unit], dtype=float)
+        out[unit] = (offset_removed_rmse_deg(acc_pitch, true, rec.fs_hz),
+                     offset_removed_rmse_deg(kf, true, rec.fs_hz))
+    return out
+
+
+def trial_realism(trial, profile) -> dict:
+    """:func:`recording_realism` of a study's trial (its GaitWatch file and truth)."""
+    truth = load_truth(trial.truth)["arrays"]
+    return recording_realism(read_gaitwatch_mat(trial.gaitwatch),
+                             {u: truth[f"pitch_deg/{u}"] for u in LEG_UNITS}, profile)
+
+
+def realism_table(study) -> list[dict]:
+    """One row per trial and leg unit: experiment, trial, unit, acc_rmse_deg, kf_rmse_deg.
+
+    Parameters
+    ----------
+    study : Study or path
+        A simulated study (its trials must have truth).
+    """
+    if not hasattr(study, "trials"):
+        study = load_study(study)
+    profile = study.profile()
+    rows = []
+    for t in study.trials:
+        if t.truth is None:
+            raise ValueError(f"trial {t.id!r} of {study.path}: no truth; the realism check needs a "
+                             "simulated study")
+        for unit, (a, k) in trial_realism(t, profile).items():
+            rows.append(dict(experiment=t.experiment, trial=t.id, unit=unit, acc_rmse_deg=a, kf_rmse_deg=k))
+    return rows
+
+
+def main(argv=None) -> int:
+    """Print the realism table of a study (default: the default study)."""
+    from gaitwatch_lib.paths import default_study_manifest
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    path = argv[0] if argv else default_study_manifest()
+    rows = realism_table(path)
+    print(f"Pitch RMSE (deg) vs the simulation's truth, offset over the first 2 s removed; lab KF "
+          f"alpha={LAB_ALPHA:g}, beta={LAB_BETA:g}. Lab treadmill 4 km/h: acc {LAB_4KMH_ACC_DEG}, "
+          f"KF {LAB_4KMH_KF_DEG}.")
+    print(f"{'trial':24s} {'unit':12s} {'acc':>6s} {'KF':>6s}")
+    for r in rows:
+        print(f"{r['trial']:24s} {r['unit']:12s} {r['acc_rmse_deg']:6.2f} {r['kf_rmse_deg']:6.2f}")
+    print(f"{'mean of 4 leg segments':37s}")
+    for exp in dict.fromkeys(r["experiment"] for r in rows):
+        sel = [r for r in rows if r["experiment"] == exp]
+        print(f"  {exp:34s} {np.mean([r['acc_rmse_deg'] for r in sel]):6.2f} "
+              f"{np.mean([r['kf_rmse_deg'] for r in sel]):6.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

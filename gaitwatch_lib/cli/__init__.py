@@ -1,0 +1,72 @@
+"""The ``gaitwatch`` command line (also ``python -m gaitwatch_lib``).
+
+Commands
+--------
+inspect PATH [--json]        describe a GaitWatch or Qualisys file
+bench NAME [ARGS]            benchmarks (gaitwatch bench --help lists them)
+calibrate KIND FILE ...      sensor calibration (gyro, acc2, ellipsoid)
+simulate [--seed N] OUT      write a simulated study
+reports [--only NAMES]       build every report of the default study
+study run STUDY.toml         run a whole study
+reference check|update       compare the built reports with their reference outputs
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+from gaitwatch_lib import __version__
+
+from gaitwatch_lib.cli.bench import BENCHMARKS
+
+
+def _delegate(module: str, argv: list[str]) -> int:
+    mod = importlib.import_module(f"gaitwatch_lib.cli.{module}")
+    return int(mod.main(argv) or 0)
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog="gaitwatch", description="GaitWatch validation workflow",
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    parser.add_argument("--version", action="version", version=f"gaitwatch_lib {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    p = sub.add_parser("inspect", help="describe a GaitWatch or Qualisys file")
+    p.add_argument("path")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    # commands that parse their own arguments
+    delegated = {
+        "bench": ("bench", "benchmarks: " + ", ".join(BENCHMARKS)),
+        "calibrate": ("calibrate", "sensor calibration: gyro, acc2, ellipsoid"),
+        "simulate": ("simulate", "write a simulated study"),
+        "reports": ("reports", "build every report of the default study"),
+        "study": ("study", "run a study manifest"),
+        "reference": ("reference", "compare built reports with the committed reference outputs"),
+    }
+    for name, (_mod, help_) in delegated.items():
+        sub.add_parser(name, help=help_, add_help=False)
+    if argv and argv[0] in delegated:
+        try:
+            return _delegate(delegated[argv[0]][0], argv[1:])
+        except (ValueError, FileNotFoundError, FileExistsError, KeyError) as exc:
+            print(f"gaitwatch {argv[0]}: error: {exc}", file=sys.stderr)
+            return 2
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        from gaitwatch_lib.cli.inspect import _cmd_inspect
+
+        return _cmd_inspect(args)
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        print(f"gaitwatch {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""``gaitwatch bench NAME [ARGS]``: the benchmarks of :mod:`gaitwatch_lib.benchmarks`.
+
+Each benchmark's command line is a module of this package (``cli/bench/NAME.py``,
+with ``main(argv) -> int``); the work is done by ``gaitwatch_lib.benchmarks.NAME``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: Every benchmark, with the line ``gaitwatch bench --help`` shows for it.
+BENCHMARKS = {
+    "wagyromag": "real pitch rig: every pitch method, vqf and the lab's KF against the rig's angle",
+    "broad": "BROAD: the quaternion filters against vqf on real trials",
+    "gaitmap": "real gait: foot IMUs against foot markers",
+    "speed": "samples per second of every estimator against vqf's batch filter",
+    "calibration": "recovered against true constants on simulated manoeuvres; the BROAD sphere",
+    "realism": "is the simulation as hard as real data: the lab's fixed KF against the truth",
+}
+
+
+def usage() -> str:
+    width = max(map(len, BENCHMARKS))
+    lines = [f"  {name:<{width}}  {text}" for name, text in BENCHMARKS.items()]
+    return ("usage: gaitwatch bench NAME [ARGS]   (gaitwatch bench NAME --help for its options)\n\n"
+            "benchmarks (JSON lines or tables on stdout; peers in the same run):\n" + "\n".join(lines))
+
+
+def main(argv: list[str]) -> int:
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage())
+        return 0 if argv else 2
+    if argv[0] not in BENCHMARKS:
+        print(f"gaitwatch bench: unknown benchmark {argv[0]!r}\n" + usage(), file=sys.stderr)
+        return 2
+    name = argv[0]
+    try:
+        mod = importlib.import_module(f"gaitwatch_lib.cli.bench.{name}")
+    except ModuleNotFoundError as exc:  # transitional: benchmarks whose command line is not yet here
+        if exc.name != f"gaitwatch_lib.cli.bench.{name}":
+            raise
+        mod = importlib.import_module(f"gaitwatch_lib.benchmarks.{name}")
+    return int(mod.main(argv[1:]) or 0)

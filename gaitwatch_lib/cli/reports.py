@@ -1,0 +1,20 @@
+"""``gaitwatch reports``: build every report of the default study into ``reports/``."""
+
+from __future__ import annotations
+
+import argparse
+
+from gaitwatch_lib.reports.jobs import run_study
+
+
+def main(argv=None) -> int:
+    """``gaitwatch reports``: build every report of the default study into ``reports/``."""
+    parser = argparse.ArgumentParser(prog="gaitwatch reports", description=main.__doc__)
+    parser.add_argument("--study", default=None, help="study manifest (default: the default study)")
+    parser.add_argument("--out", default=None, help="output folder (default: reports/)")
+    parser.add_argument("--only", default=None, help="comma-separated report names")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--force", action="store_true", help="rebuild even if nothing changed")
+    args = parser.parse_args(argv)
+    return run_study(args.study, args.out, args.workers, args.force,
+                     only=args.only.split(",") if args.only else None)

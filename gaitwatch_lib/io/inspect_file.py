@@ -1,0 +1,141 @@
+"""Describe any file the project reads: GaitWatch recordings and Qualisys marker files.
+
+Used by ``gaitwatch inspect PATH [--json]``. The kind is decided by content,
+not by name alone: a GaitWatch ``.mat`` holds the variables ``data`` and
+``FileHeader``; a QTM ``.mat`` export holds one struct with ``Trajectories``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from pathlib import Path
+
+import scipy.io
+
+from gaitwatch_lib.io import qualisys as qualisys_io
+from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.io.recording import SD_BLOCK_BYTES, read_gaitwatch_mat, read_sd_dump
+
+#: Every kind :func:`describe_file` reports.
+SUPPORTED_KINDS = ("gaitwatch", "gaitwatch-sd", "qtm-mat", "qtm-tsv", "c3d")
+
+_SUPPORTED_TEXT = ("supported: GaitWatch recording (.mat with data + FileHeader: 'gaitwatch'; "
+                   "SD-card dump: 'gaitwatch-sd'), QTM MAT export ('qtm-mat', v5 or v7.3), "
+                   "QTM TSV export ('qtm-tsv'), C3D ('c3d')")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _mat_variable_names(path: Path) -> list[str] | None:
+    """Variable names of a MATLAB v5 file, or None when it is not one."""
+    try:
+        return [v[0] for v in scipy.io.whosmat(path)]
+    except Exception:  # scipy raises several types for non-MAT content
+        return None
+
+
+def _describe_recording(rec, kind: str) -> dict:
+    start = rec.header.start
+    return {"kind": kind, "rate_hz": float(rec.fs_hz), "n_frames": int(rec.n_samples),
+            "start": start.isoformat() if start else None,
+            "channels": list(rec.channel_names)}
+
+
+def _describe_markers(m: qualisys_io.MarkerData) -> dict:
+    return {"kind": m.kind, "rate_hz": float(m.rate_hz), "n_frames": int(m.n_frames),
+            "start": m.timestamp.isoformat() if m.timestamp else None,
+            "first_frame": int(m.first_frame), "n_markers": int(m.n_markers),
+            "labels": list(m.labels)}
+
+
+def _looks_like_sd_dump(path: Path) -> bool:
+    size = path.stat().st_size
+    if size < 2 * SD_BLOCK_BYTES or size % SD_BLOCK_BYTES:
+        return False
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+    n_channels = head[4]
+    return 0 < n_channels <= 45
+
+
+def describe_file(path) -> dict:
+    """Describe a GaitWatch or Qualisys file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A GaitWatch ``.mat`` recording or SD-card dump, a QTM MAT (v5/v7.3)
+        or TSV export, or a C3D file.
+
+    Returns
+    -------
+    dict
+        ``kind`` (one of :data:`SUPPORTED_KINDS`), ``rate_hz`` (float, Hz),
+        ``n_frames`` (int; samples per channel for GaitWatch), ``start`` (ISO
+        date-time or None), ``channels`` (GaitWatch: channel names) or
+        ``labels``, ``n_markers`` and ``first_frame`` (marker files), ``path``
+        (absolute, str) and ``sha256`` (hex digest of the file's bytes).
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    FileFormatError
+        Not one of the supported kinds (the message names the file and lists
+        them), or a file of a supported kind that is malformed.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from gaitwatch_lib.io.qualisys import MarkerData, write_qtm_tsv
+    >>> p = os.path.join(tempfile.mkdtemp(), "t.tsv")
+    >>> _ = write_qtm_tsv(MarkerData(("a", "b"), np.ones((2, 5, 3)), 100.0), p)
+    >>> d = describe_file(p)
+    >>> d["kind"], d["n_markers"], d["n_frames"], d["rate_hz"]
+    ('qtm-tsv', 2, 5, 100.0)
+    """
+    path = Path(path).resolve()
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    if not path.is_file():
+        raise FileFormatError(path, f"not a file; {_SUPPORTED_TEXT}")
+    with open(path, "rb") as fh:
+        head = fh.read(1024)
+    info: dict
+    if head.startswith(b"MATLAB") and b"7.3" not in head[:20]:
+        names = _mat_variable_names(path)
+        if names is None:
+            raise FileFormatError(path, f"MATLAB signature but unreadable as v5 MAT; {_SUPPORTED_TEXT}")
+        if "data" in names and "FileHeader" in names:
+            info = _describe_recording(read_gaitwatch_mat(path), "gaitwatch")
+        elif len(names) == 1:
+            info = _describe_markers(qualisys_io.read_qtm_mat(path))
+        else:
+            raise FileFormatError(path, f"MAT file with variables {sorted(names)}: neither a "
+                                        "GaitWatch recording (data + FileHeader) nor a QTM "
+                                        f"export (one struct); {_SUPPORTED_TEXT}")
+    else:
+        kind = qualisys_io.marker_file_kind(path)
+        if kind == "qtm-tsv" and not re.match(rb"[A-Z][A-Z0-9_]*\t", head):
+            raise FileFormatError(path, "text without a QTM header line (NO_OF_FRAMES ...); "
+                                        f"unsupported file; {_SUPPORTED_TEXT}")
+        if kind is not None:
+            info = _describe_markers(qualisys_io.read_markers(path))
+        elif _looks_like_sd_dump(path):
+            try:
+                info = _describe_recording(read_sd_dump(path), "gaitwatch-sd")
+            except FileFormatError as exc:
+                raise FileFormatError(path, f"not a valid GaitWatch SD dump ({exc}); "
+                                            f"{_SUPPORTED_TEXT}") from None
+        else:
+            raise FileFormatError(path, f"unsupported file; {_SUPPORTED_TEXT}")
+    info["path"] = str(path)
+    info["sha256"] = _sha256(path)
+    return info

@@ -1,0 +1,188 @@
+"""Peer orientation filters (vqf) wrapped in the project's convention.
+
+vqf (Laidig and Seel, "VQF: Highly accurate IMU orientation estimation with
+bias estimation and magnetic disturbance rejection", Information Fusion 91,
+2023) is the reference peer of the orientation benchmarks. Its Python
+package expects specific force in m/s^2 and returns quaternions that rotate
+sensor coordinates into an East-North-Up-like navigation frame (z up). The
+functions here take and return data in this project's convention (see
+:mod:`gaitwatch_lib.conventions`): gravity-positive accelerometer in g,
+Hamilton scalar-first quaternions body -> navigation, navigation z down.
+
+Derivation of the conversion
+----------------------------
+Let ``a_b`` be our gravity-positive reading in g. The specific force vqf
+wants is ``f_b = -g0 * a_b`` in m/s^2 (``g0`` = 9.80665 m/s^2, see
+:func:`gaitwatch_lib.conventions.specific_force_from_gravity_positive`). At
+rest vqf's orientation ``R_v`` (sensor -> z-up frame) satisfies
+``R_v f_b = [0, 0, +g0]``, i.e. ``R_v a_b = [0, 0, -1]``; ours satisfies
+``R a_b = [0, 0, +1]``. Both hold for every rest posture if ``R = C R_v``
+with ``C`` any rotation that maps z-up to z-down; we take the half turn
+about the navigation x axis, ``C = diag(1, -1, -1)``, quaternion
+``q_C = [0, 1, 0, 0]``, so::
+
+    q = q_C * q_vqf            (Hamilton product)
+
+The body (sensor) axes are not changed and the gyroscope (rad/s, body frame)
+is passed as is. Since ``C`` keeps the x axis and flips y and z, the
+navigation x axis of ``q`` is vqf's first axis (East for 9D fusion), y is
+South and z is Down: a valid project navigation frame (the heading of the
+project's frame is arbitrary). Pitch, the elevation of the body X axis
+above the horizontal plane, is the same in both frames:
+``asin(-R[2, 0]) = asin(R_v[2, 0])``.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2, quat_multiply, specific_force_from_gravity_positive
+
+#: Quaternion of the half turn about x that maps vqf's z-up navigation frame onto ours (z down).
+Q_ZUP_TO_ZDOWN = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+def _check_inputs(gyro_rps, acc_g, fs_hz, mag):
+    gyr = np.ascontiguousarray(gyro_rps, dtype=float)
+    acc = np.ascontiguousarray(acc_g, dtype=float)
+    if gyr.ndim != 2 or gyr.shape[1] != 3:
+        raise ValueError(f"gyro_rps must have shape (n, 3), got {gyr.shape}")
+    if acc.ndim != 2 or acc.shape[1] != 3:
+        raise ValueError(f"acc_g must have shape (n, 3), got {acc.shape}")
+    if acc.shape[0] != gyr.shape[0]:
+        raise ValueError(
+            f"acc_g has {acc.shape[0]} samples but gyro_rps has {gyr.shape[0]}: lengths must match")
+    fs = float(fs_hz)
+    if not np.isfinite(fs) or fs <= 0:
+        raise ValueError(f"fs_hz must be a positive finite sampling rate in Hz, got {fs_hz!r}")
+    if gyr.shape[0] < 2:
+        raise ValueError(f"vqf needs at least 2 samples, got {gyr.shape[0]}")
+    m = None
+    if mag is not None:
+        m = np.ascontiguousarray(mag, dtype=float)
+        if m.shape != gyr.shape:
+            raise ValueError(f"mag must have the shape of gyro_rps {gyr.shape}, got {m.shape}")
+    return gyr, acc, fs, m
+
+
+def _nan_to_vqf(gyr, acc, mag):
+    """vqf has no NaN handling: a NaN gyro sample becomes zero rate, a NaN acc sample [0,0,0].
+
+    vqf skips accelerometer samples that are exactly [0, 0, 0] (its
+    ``updateAcc``), so the NaN rows become prediction-only steps.
+    """
+    gyr = np.where(np.isfinite(gyr).all(axis=1, keepdims=True), gyr, 0.0)
+    acc = np.where(np.isfinite(acc).all(axis=1, keepdims=True), acc, 0.0)
+    if mag is not None:
+        mag = np.where(np.isfinite(mag).all(axis=1, keepdims=True), mag, 0.0)
+    return np.ascontiguousarray(gyr), np.ascontiguousarray(acc), mag
+
+
+def vqf_to_project_quat(q_vqf):
+    """Convert vqf quaternions (sensor -> z-up frame) to the project's (sensor -> z-down).
+
+    Parameters
+    ----------
+    q_vqf : array_like, shape (..., 4)
+        vqf output, Hamilton scalar first.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``q_C * q_vqf`` with ``q_C = [0, 1, 0, 0]``, see the module docstring
+        and :mod:`gaitwatch_lib.conventions`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.peers import vqf_to_project_quat
+    >>> print(vqf_to_project_quat([1.0, 0.0, 0.0, 0.0]))
+    [0. 1. 0. 0.]
+    """
+    return quat_multiply(Q_ZUP_TO_ZDOWN, np.asarray(q_vqf, dtype=float))
+
+
+def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, **vqf_params):
+    """Orientation from vqf, in the project's convention.
+
+    Parameters
+    ----------
+    gyro_rps : array_like, shape (n, 3)
+        Gyroscope in rad/s, body frame (see :mod:`gaitwatch_lib.conventions`).
+    acc_g : array_like, shape (n, 3)
+        Gravity-positive accelerometer in g (an axis pointing down reads +1 g).
+    fs_hz : float
+        Sampling rate in Hz (> 0).
+    mag : array_like, shape (n, 3), optional
+        Magnetometer in any unit (vqf normalises it); ``None`` (default) for
+        6D fusion.
+    offline : bool, default True
+        ``True``: :func:`vqf.offlineVQF` (acausal, uses the whole recording).
+        ``False``: the causal :class:`vqf.VQF` run over the batch.
+    **vqf_params
+        vqf parameters (``tauAcc``, ``restThGyr``, ...: see vqf's
+        ``VQFParams``), default vqf's own defaults.
+
+    Returns
+    -------
+    ndarray, shape (n, 4)
+        Quaternions body -> navigation (z down), the 9D ones when ``mag`` is
+        given, else the 6D ones.
+
+    Notes
+    -----
+    ``f = -9.80665 * acc_g`` m/s^2 is passed to vqf and its output is
+    converted with ``q = [0, 1, 0, 0] * q_vqf``; derivation in the module
+    docstring. NaN gyro samples become zero rate and NaN accelerometer
+    samples ``[0, 0, 0]``, which vqf skips (prediction only).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.conventions import quat_pitch_deg
+    >>> from gaitwatch_lib.orientation.peers import vqf_orientation
+    >>> acc = np.tile([-0.5, 0.0, np.sqrt(3) / 2], (500, 1))   # nose up 30 deg, at rest
+    >>> q = vqf_orientation(np.zeros((500, 3)), acc, 100.0)
+    >>> print(round(float(quat_pitch_deg(q[-1])), 3))
+    30.0
+    """
+    gyr, acc, fs, m = _check_inputs(gyro_rps, acc_g, fs_hz, mag)
+    import vqf
+
+    f_ms2 = specific_force_from_gravity_positive(acc) * STANDARD_GRAVITY_MS2
+    gyr, f_ms2, m = _nan_to_vqf(gyr, f_ms2, m)
+    if offline:
+        out = vqf.offlineVQF(gyr, f_ms2, m, 1.0 / fs, dict(vqf_params) or None)
+    else:
+        filt = vqf.VQF(1.0 / fs, **vqf_params)
+        out = filt.updateBatch(gyr, f_ms2, m)
+    return vqf_to_project_quat(out["quat9D"] if m is not None else out["quat6D"])
+
+
+def vqf_batch(gyro_rps, acc_g, fs_hz, mag=None, **vqf_params):
+    """Causal vqf (its C++ ``VQF.updateBatch``), in the project's convention.
+
+    Same arguments and result as :func:`vqf_orientation` with
+    ``offline=False``: quaternions (n, 4) body -> navigation (z down), see
+    :mod:`gaitwatch_lib.conventions`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.conventions import quat_to_euler_zyx
+    >>> from gaitwatch_lib.orientation.peers import vqf_batch
+    >>> acc = np.tile([0.0, 0.5, np.sqrt(3) / 2], (500, 1))   # right side down 30 deg
+    >>> q = vqf_batch(np.zeros((500, 3)), acc, 100.0)
+    >>> print(round(float(quat_to_euler_zyx(q[-1])[2]), 1))
+    30.0
+    """
+    return vqf_orientation(gyro_rps, acc_g, fs_hz, mag=mag, offline=False, **vqf_params)
+
+
+#: vqf peers with default parameters: name -> function(gyro_rps, acc_g, fs_hz) -> quaternions (n, 4).
+VQF_FILTERS = {
+    "vqf-offline-6d": functools.partial(vqf_orientation, offline=True),
+    "vqf-online-6d": functools.partial(vqf_orientation, offline=False),
+}

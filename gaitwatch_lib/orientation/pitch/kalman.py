@@ -1,0 +1,1053 @@
+"""One-angle (pitch) Kalman filter of manual section 4.1.3, gated, smoothed, and the lab's version.
+
+The state is ``x = [angle, gyro bias]`` (manual eq. 4.19), the transition
+``Phi = [[1, -dt], [0, 1]]`` (eq. 4.29) with the measured rate as input
+(eq. 4.36), the observation the accelerometer angle (eq. 4.21). Angles and
+rates follow :mod:`gaitwatch_lib.conventions` (degrees, deg/s, pitch about
+the body Y axis, right-hand rule): the rate must be the derivative of the
+observed angle (for a leg segment, gyro Y and ``atan2(-a_x, a_z)``).
+
+Noise parameters are physical (:class:`KalmanParams`): the standard
+deviation of the rate noise, of the bias change and of the accelerometer
+angle. The lab's own parametrisation by ``(alpha, beta)`` is
+:func:`lab_kalman_pitch`.
+
+Functions
+---------
+- :func:`kalman_pitch`: forward filter (fast, numba), :func:`kalman_pitch_reference`
+  the same in readable pure Python;
+- :func:`gated_kalman_pitch`: parameters switched by an intensity mask;
+- :func:`smooth_pitch`: Rauch-Tung-Striebel smoother (offline), with an
+  optional per-sample observation noise (:func:`acc_norm_obs_noise_deg`);
+- :func:`lever_arm_acceleration_g`: the acceleration of a sensor turning
+  about a fixed axis, to remove it from the accelerometer before taking its
+  angle (the lab's 10-state EKF idea, on a fixed axis);
+- :func:`lab_kalman_pitch`, :func:`lab_gated_kalman_pitch`: the lab's filters;
+- :func:`check_uniform_time`, :func:`resample_uniform`: time-axis checks.
+
+Handling of missing data (all filters)
+--------------------------------------
+- NaN observation, ``obs_valid[k] == False`` or a non-finite per-sample
+  observation noise: the update is skipped (prediction only); the gain of
+  that sample is 0 and its innovation NaN.
+- NaN rate: the rate of that step is taken as 0 deg/s (the bias estimate is
+  still subtracted, so the transition stays linear and the smoother exact);
+  the angle then drifts only by the estimated bias until the rate returns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numba
+import numpy as np
+import scipy.signal
+
+# ---------------------------------------------------------------------------
+# parameters and results
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class KalmanParams:
+    """Physical noise parameters of the 2-state pitch filter.
+
+    Attributes
+    ----------
+    gyro_noise_dps : float, default 1.0
+        Standard deviation of the white noise of the rate, per sample (deg/s):
+        the angle process noise is ``Q[0, 0] = (gyro_noise_dps * dt)^2``.
+    bias_walk_dps_per_s : float, default 0.1
+        Standard deviation of the rate of change of the gyro bias (deg/s per
+        second), white per sample: ``Q[1, 1] = (bias_walk_dps_per_s * dt)^2``.
+    acc_noise_deg : float, default 2.0
+        Standard deviation of the accelerometer angle (deg): ``R = acc_noise_deg^2``.
+
+    Raises
+    ------
+    ValueError
+        If a value is not a finite positive number (naming the parameter).
+    """
+
+    gyro_noise_dps: float = 1.0
+    bias_walk_dps_per_s: float = 0.1
+    acc_noise_deg: float = 2.0
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            try:
+                ok = math.isfinite(float(v)) and float(v) > 0
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ValueError(f"KalmanParams.{f.name} must be a finite positive number, got {v!r}")
+
+    def q_diag(self, fs_hz: float) -> tuple[float, float]:
+        """Process noise ``(Q[0, 0] in deg^2, Q[1, 1] in (deg/s)^2)`` at ``fs_hz``."""
+        dt = 1.0 / fs_hz
+        return (self.gyro_noise_dps * dt) ** 2, (self.bias_walk_dps_per_s * dt) ** 2
+
+
+@dataclass(frozen=True)
+class PitchEstimate:
+    """Output of the pitch filters, with the internals a teaching notebook plots.
+
+    Attributes
+    ----------
+    pitch_deg : ndarray, shape (n,)
+        Estimated angle (a posteriori, or smoothed), degrees.
+    bias_dps : ndarray, shape (n,)
+        Estimated gyro bias, deg/s.
+    gain : ndarray, shape (n, 2)
+        Kalman gain ``K_k`` of the forward filter (eq. 4.32); 0 where the
+        update was skipped.
+    innovation_deg : ndarray, shape (n,)
+        ``z_k - H x_k^-`` of the forward filter (eq. 4.33); NaN where skipped.
+    variance_deg2 : ndarray, shape (n,)
+        Variance of the angle estimate ``P[0, 0]`` (a posteriori or smoothed), deg^2.
+    """
+
+    pitch_deg: np.ndarray
+    bias_dps: np.ndarray
+    gain: np.ndarray
+    innovation_deg: np.ndarray
+    variance_deg2: np.ndarray
+
+
+#: Samples a filter needs: one to initialise, one to predict.
+MIN_SAMPLES = 2
+
+# ---------------------------------------------------------------------------
+# input checks
+# ---------------------------------------------------------------------------
+
+
+def _check_fs(fs_hz) -> float:
+    return _check_positive("fs_hz", fs_hz)
+
+
+def _check_signals(gyro_dps, acc_pitch_deg, obs_valid=None):
+    w = np.ascontiguousarray(gyro_dps, dtype=np.float64)
+    z = np.ascontiguousarray(acc_pitch_deg, dtype=np.float64)
+    if w.ndim != 1:
+        raise ValueError(f"gyro_dps must be one-dimensional (n,), got shape {w.shape}")
+    if z.ndim != 1:
+        raise ValueError(f"acc_pitch_deg must be one-dimensional (n,), got shape {z.shape}")
+    if w.shape[0] != z.shape[0]:
+        raise ValueError(f"gyro_dps and acc_pitch_deg must have the same length, "
+                         f"got {w.shape[0]} and {z.shape[0]}")
+    if w.shape[0] < MIN_SAMPLES:
+        raise ValueError(f"gyro_dps has {w.shape[0]} sample(s); the filter needs at least "
+                         f"{MIN_SAMPLES} (one to initialise, one to predict)")
+    if obs_valid is None:
+        valid = _NO_BOOL  # empty: every observation valid (no n-sized allocation)
+    else:
+        valid = np.ascontiguousarray(obs_valid)
+        if valid.dtype != np.bool_:
+            raise ValueError(f"obs_valid must be a boolean array, got dtype {valid.dtype}")
+        if valid.shape != w.shape:
+            raise ValueError(f"obs_valid must have shape {w.shape} like gyro_dps, got {valid.shape}")
+    return w, z, valid
+
+
+def _initial_state(z, valid, initial_pitch_deg, initial_bias_dps):
+    if initial_pitch_deg is None:
+        i = _first_valid(z, valid)
+        if i < 0:
+            raise ValueError("acc_pitch_deg has no finite, valid sample to initialise the angle; "
+                             "pass initial_pitch_deg")
+        x0 = float(z[i])
+    else:
+        x0 = float(initial_pitch_deg)
+        if not math.isfinite(x0):
+            raise ValueError(f"initial_pitch_deg must be finite, got {initial_pitch_deg!r}")
+    b0 = float(initial_bias_dps)
+    if not math.isfinite(b0):
+        raise ValueError(f"initial_bias_dps must be finite, got {initial_bias_dps!r}")
+    return x0, b0
+
+
+def _check_positive(name, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+    return v
+
+
+def _check_params(name, params) -> KalmanParams:
+    if not isinstance(params, KalmanParams):
+        raise ValueError(f"{name} must be a KalmanParams, got {type(params).__name__}")
+    return params
+
+
+def _setup(gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
+           initial_pitch_sd_deg, initial_bias_sd_dps):
+    """Checked inputs and initial state shared by the single-parameter-set filters."""
+    fs = _check_fs(fs_hz)
+    params = _check_params("params", params)
+    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
+    x0, b0 = _initial_state(z, valid, initial_pitch_deg, initial_bias_dps)
+    sd0 = params.acc_noise_deg if initial_pitch_sd_deg is None else _check_positive(
+        "initial_pitch_sd_deg", initial_pitch_sd_deg)
+    sb0 = _check_positive("initial_bias_sd_dps", initial_bias_sd_dps)
+    return fs, params, w, z, valid, x0, b0, sd0, sb0
+
+
+# ---------------------------------------------------------------------------
+# numba kernels
+# ---------------------------------------------------------------------------
+
+
+_NO_BOOL = np.zeros(0, dtype=np.bool_)
+_NO_FLOAT = np.zeros(0, dtype=np.float64)
+#: Relative change of the prior covariance below which the forward filter
+#: holds its covariance and gain fixed (steady state) until a parameter
+#: changes or an update is skipped. The result differs from the full
+#: recursion by about this relative amount (far below 1e-6 deg).
+STEADY_RTOL = 1e-13
+
+
+@numba.njit(cache=True)
+def _first_valid(z, valid):
+    nv = valid.shape[0]
+    for k in range(z.shape[0]):
+        if (nv == 0 or valid[k]) and math.isfinite(z[k]):
+            return k
+    return -1
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _nanvar(x):
+    """Population variance of the finite values of ``x`` (NaN if none), two passes."""
+    s = 0.0
+    c = 0.0
+    for v in x:
+        f = math.isfinite(v)
+        s += v if f else 0.0
+        c += 1.0 if f else 0.0
+    if c == 0.0:
+        return np.nan
+    m = s / c
+    q = 0.0
+    for v in x:
+        d = (v - m) if math.isfinite(v) else 0.0
+        q += d * d
+    return q / c
+
+
+@numba.njit(cache=True)
+def _close(a, b):
+    return abs(a - b) <= STEADY_RTOL * (abs(a) + abs(b))
+
+
+@numba.njit(cache=True, fastmath={"contract"})
+def _kf_forward(w, z, valid, sel, qa2, qb2, r2, rvec, dt, x0, b0, p00, p11,
+                pitch, bias, gain, innov, var, store, ppost, held_at):
+    """Forward 2-state filter (eq. 4.31-4.36).
+
+    ``valid`` (bool), ``sel`` (bool: parameter set 1 instead of 0) and
+    ``rvec`` (per-sample R) have length n or 0 (absent). ``qa2``, ``qb2``,
+    ``r2`` hold the two parameter sets. With ``store`` the smoother's
+    posterior covariances are kept: ``P_k[0, 0]`` is ``var[k]``, and
+    ``(P_k[0, 1], P_k[1, 1])`` is the next row of ``ppost`` (n, 2) at each
+    sample where the covariance is computed (``held_at[k]`` False), the
+    last written row where it is held (``held_at[k]`` True, steady state):
+    ``ppost`` is filled from the top and its memory only touched outside
+    steady stretches. Returns the number of rows written.
+    Steady state: once the prior covariance of a valid update equals the
+    previous one within STEADY_RTOL with unchanged parameters, covariance
+    and gain are held until that changes.
+    """
+    n = w.shape[0]
+    has_valid = valid.shape[0] > 0
+    has_sel = sel.shape[0] > 0
+    has_r = rvec.shape[0] > 0
+    dt2 = dt * dt
+    th = x0
+    b = b0
+    p01 = 0.0
+    a00 = p00
+    a01 = 0.0
+    a11 = p11
+    # m = Phi P Phi^T of the last posterior (the next prior without Q)
+    m00 = 0.0
+    m01 = 0.0
+    m11 = 0.0
+    k0 = 0.0
+    k1 = 0.0
+    steady = False
+    jprev = -1
+    rprev = np.nan
+    rows = 0
+    for k in range(n):
+        j = 1 if (has_sel and sel[k]) else 0
+        rk = rvec[k] if has_r else r2[j]
+        zk = z[k]
+        ok = (not has_valid or valid[k]) and math.isfinite(zk) and math.isfinite(rk)
+        if k > 0:
+            wk = w[k]
+            if not math.isfinite(wk):
+                wk = 0.0
+            th = th + (wk - b) * dt
+        held = steady and ok and j == jprev and rk == rprev
+        if held:
+            y = zk - th
+            th = th + k0 * y
+            b = b + k1 * y
+        else:
+            # the update's denominator A00 + R straight from the last
+            # posterior (m00 + (Q00 + R)): one addition off the division chain
+            den = a00 + rk
+            if k > 0:
+                den = m00 + (qa2[j] + rk)
+                n00 = m00 + qa2[j]
+                n01 = m01
+                n11 = m11 + qb2[j]
+                steady = (ok and j == jprev and rk == rprev and _close(n00, a00)
+                          and _close(n01, a01) and _close(n11, a11))
+                a00 = n00
+                a01 = n01
+                a11 = n11
+            if ok:
+                # eq. 4.32-4.34, arranged so that the next prior is one
+                # multiply-add after the division (the recursion's latency
+                # chain): P = A - K H A with K = A H^T / (A00 + R), then
+                # Phi P Phi^T = inv * X + Y with X, Y known before inv.
+                x00 = rk * (a00 - 2.0 * dt * a01) - dt2 * a01 * a01
+                x01 = rk * a01 + dt * a01 * a01
+                y00 = dt2 * a11
+                y01 = -dt * a11
+                sq01 = a01 * a01
+                inv = 1.0 / den
+                k0 = a00 * inv
+                k1 = a01 * inv
+                y = zk - th
+                th = th + k0 * y
+                b = b + k1 * y
+                p00 = rk * a00 * inv
+                p01 = rk * a01 * inv
+                p11 = a11 - sq01 * inv
+                m00 = inv * x00 + y00
+                m01 = inv * x01 + y01
+                m11 = p11
+            else:
+                steady = False
+                k0 = 0.0
+                k1 = 0.0
+                y = np.nan
+                p00 = a00
+                p01 = a01
+                p11 = a11
+                m00 = p00 - 2.0 * dt * p01 + dt2 * p11
+                m01 = p01 - dt * p11
+                m11 = p11
+        gain[k, 0] = k0 if ok else 0.0
+        gain[k, 1] = k1 if ok else 0.0
+        innov[k] = y if ok else np.nan
+        pitch[k] = th
+        bias[k] = b
+        var[k] = p00
+        if store:
+            held_at[k] = held
+            if not held:
+                ppost[rows, 0] = p01
+                ppost[rows, 1] = p11
+                rows += 1
+        jprev = j
+        rprev = rk
+    return rows
+
+
+@numba.njit(cache=True, fastmath={"contract"})
+def _rts_backward(w, sel, qa2, qb2, dt, pitch, bias, var, ppost, held_at, rows):
+    """Rauch-Tung-Striebel pass, in place on ``pitch``, ``bias``, ``var``.
+
+    The priors of the forward pass are recomputed from its posteriors (the
+    state from ``w``, the covariance from ``var``, ``ppost`` and Q, with
+    ``held_at`` and ``rows`` as returned by :func:`_kf_forward`), so only the
+    posterior covariances are stored. The smoother gain C is recomputed only
+    when its inputs change (steady state), as
+    ``C = P Phi^T A^-1 = Phi^-1 (I - Q A^-1)`` (from ``A = Phi P Phi^T + Q``
+    with diagonal Q: fewer operations than the textbook product, same value
+    to rounding). The smoothed state of sample k+1 is carried in registers.
+    """
+    n = pitch.shape[0]
+    has_sel = sel.shape[0] > 0
+    row = rows - 1
+    s00 = var[n - 1]
+    s01 = ppost[row, 0]
+    s11 = ppost[row, 1]
+    xs = pitch[n - 1]
+    bs = bias[n - 1]
+    dt2 = dt * dt
+    c00 = c01 = c10 = c11 = 0.0
+    a00 = a01 = a11 = 0.0
+    q00 = np.nan
+    q01 = np.nan
+    q11 = np.nan
+    jprev = -1
+    for k in range(n - 2, -1, -1):
+        # row of sample k: that of k + 1, one up if k + 1 wrote its own
+        if not held_at[k + 1]:
+            row -= 1
+        p00 = var[k]  # not yet overwritten: the pass writes var[k] below
+        p01 = ppost[row, 0]
+        p11 = ppost[row, 1]
+        j = 1 if (has_sel and sel[k + 1]) else 0
+        if not (p00 == q00 and p01 == q01 and p11 == q11 and j == jprev):
+            qa = qa2[j]
+            qb = qb2[j]
+            a00 = p00 - 2.0 * dt * p01 + dt2 * p11 + qa
+            a01 = p01 - dt * p11
+            a11 = p11 + qb
+            inv_det = 1.0 / (a00 * a11 - a01 * a01)
+            i00 = a11 * inv_det
+            i01 = -a01 * inv_det
+            i11 = a00 * inv_det
+            c10 = -qb * i01
+            c11 = 1.0 - qb * i11
+            c00 = 1.0 - qa * i00 + dt * c10
+            c01 = dt * c11 - qa * i01
+            q00 = p00
+            q01 = p01
+            q11 = p11
+            jprev = j
+        wk = w[k + 1]
+        if not math.isfinite(wk):
+            wk = 0.0
+        xk = pitch[k]
+        bk = bias[k]
+        d0 = xs - (xk + (wk - bk) * dt)
+        d1 = bs - bk
+        xs = xk + c00 * d0 + c01 * d1
+        bs = bk + c10 * d0 + c11 * d1
+        pitch[k] = xs
+        bias[k] = bs
+        e00 = s00 - a00
+        e01 = s01 - a01
+        e11 = s11 - a11
+        t00 = c00 * e00 + c01 * e01
+        t01 = c00 * e01 + c01 * e11
+        t10 = c10 * e00 + c11 * e01
+        t11 = c10 * e01 + c11 * e11
+        s00 = p00 + t00 * c00 + t01 * c01
+        s01 = p01 + t00 * c10 + t01 * c11
+        s11 = p11 + t10 * c10 + t11 * c11
+        var[k] = s00
+
+
+def _run(w, z, valid, fs, x0, b0, p00, p11, sets, sel=None, rvec=None, smooth=False) -> PitchEstimate:
+    """Run the kernels. ``sets``: [(q_angle, q_bias, r)] for set 0 (and 1 with ``sel``)."""
+    n = w.shape[0]
+    pitch = np.empty(n)
+    bias = np.empty(n)
+    gain = np.empty((n, 2))
+    innov = np.empty(n)
+    var = np.empty(n)
+    ppost = np.empty((n, 2)) if smooth else np.empty((1, 2))
+    held_at = np.empty(n if smooth else 1, dtype=np.bool_)
+    sets = list(sets) + [sets[0]] * (2 - len(sets))
+    qa2 = np.array([sets[0][0], sets[1][0]], dtype=np.float64)
+    qb2 = np.array([sets[0][1], sets[1][1]], dtype=np.float64)
+    r2 = np.array([sets[0][2], sets[1][2]], dtype=np.float64)
+    sel = _NO_BOOL if sel is None else sel
+    rvec = _NO_FLOAT if rvec is None else rvec
+    dt = 1.0 / fs
+    rows = _kf_forward(w, z, valid, sel, qa2, qb2, r2, rvec, dt, x0, b0, p00, p11,
+                       pitch, bias, gain, innov, var, smooth, ppost, held_at)
+    if smooth:
+        _rts_backward(w, sel, qa2, qb2, dt, pitch, bias, var, ppost, held_at, rows)
+    return PitchEstimate(pitch, bias, gain, innov, var)
+
+
+# ---------------------------------------------------------------------------
+# public filters
+# ---------------------------------------------------------------------------
+
+def kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanParams(), *,
+                 initial_pitch_deg=None, initial_bias_dps=0.0, initial_pitch_sd_deg=None,
+                 initial_bias_sd_dps=1.0, obs_valid=None) -> PitchEstimate:
+    """Two-state Kalman filter of the pitch and the gyro bias (manual eq. 4.19-4.36).
+
+    Parameters
+    ----------
+    gyro_dps : array_like, shape (n,)
+        Measured rate about the pitch axis in deg/s, the derivative of the
+        observed angle (see :mod:`gaitwatch_lib.conventions`). A NaN rate is
+        taken as 0 deg/s for that step.
+    acc_pitch_deg : array_like, shape (n,)
+        Accelerometer angle in degrees, same length. NaN: update skipped.
+    fs_hz : float
+        Sampling rate in Hz, > 0, of uniformly spaced samples.
+    params : KalmanParams, default ``KalmanParams()``
+        Physical noise parameters.
+    initial_pitch_deg : float, optional
+        Initial angle; default the first finite, valid observation.
+    initial_bias_dps : float, default 0.0
+        Initial bias (deg/s).
+    initial_pitch_sd_deg : float, optional
+        Standard deviation of the initial angle; default ``params.acc_noise_deg``.
+    initial_bias_sd_dps : float, default 1.0
+        Standard deviation of the initial bias (deg/s).
+    obs_valid : array_like of bool, shape (n,), optional
+        False marks observations not to be trusted (e.g. saturated samples):
+        their update is skipped.
+
+    Returns
+    -------
+    PitchEstimate
+        A posteriori angle, bias, gain, innovation and angle variance.
+
+    Raises
+    ------
+    ValueError
+        Inputs of different lengths or not 1-D, fewer than 2 samples,
+        ``fs_hz <= 0``, non-finite initial values, ``obs_valid`` not boolean,
+        no valid observation to initialise from.
+
+    Notes
+    -----
+    Prediction (eq. 4.36 and 4.31), with :math:`\\Delta t = 1/f_s`:
+
+    .. math::
+        \\alpha_k^- = \\alpha_{k-1} + (\\omega_k - b_{k-1})\\Delta t,\\quad
+        b_k^- = b_{k-1},\\quad
+        P_k^- = \\Phi P_{k-1} \\Phi^T + Q,\\quad
+        \\Phi = \\begin{bmatrix}1 & -\\Delta t\\\\ 0 & 1\\end{bmatrix}
+
+    update (eq. 4.32-4.34) with :math:`H = [1, 0]`:
+
+    .. math::
+        K_k = P_k^- H^T / (H P_k^- H^T + R),\\quad
+        x_k = x_k^- + K_k (z_k - H x_k^-),\\quad
+        P_k = (I - K_k H) P_k^-
+
+    with :math:`Q = \\operatorname{diag}((\\sigma_\\omega \\Delta t)^2,
+    (\\sigma_b \\Delta t)^2)` and :math:`R = \\sigma_a^2` from ``params``.
+    The first sample is the prior ``[initial_pitch_deg, initial_bias_dps]``
+    updated with the first observation. Implemented with numba;
+    :func:`kalman_pitch_reference` is the same filter as a readable loop.
+    Steady state: once the prior covariance repeats (relative change below
+    :data:`STEADY_RTOL`) with unchanged parameters, covariance and gain are
+    held, so a long recording costs little more than its memory traffic;
+    any skipped update or parameter change restarts the full recursion.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.pitch.kalman import kalman_pitch
+    >>> est = kalman_pitch(np.full(2000, 0.5), np.zeros(2000), 100.0)
+    >>> print(round(float(est.bias_dps[-1]), 2))  # a constant rate with a still angle is bias
+    0.5
+    """
+    fs, params, w, z, valid, x0, b0, sd0, sb0 = _setup(
+        gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
+        initial_pitch_sd_deg, initial_bias_sd_dps)
+    qa, qb = params.q_diag(fs)
+    return _run(w, z, valid, fs, x0, b0, sd0 ** 2, sb0 ** 2, [(qa, qb, params.acc_noise_deg ** 2)])
+
+
+def kalman_pitch_reference(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanParams(), *,
+                           initial_pitch_deg=None, initial_bias_dps=0.0, initial_pitch_sd_deg=None,
+                           initial_bias_sd_dps=1.0, obs_valid=None) -> PitchEstimate:
+    """Readable pure-Python version of :func:`kalman_pitch` (same arguments and result).
+
+    Slow (a Python loop with 2x2 numpy matrices, about 10^4 samples/s); it
+    exists to be read beside the manual and to test the fast version
+    against. See :func:`kalman_pitch` for the parameters and equations.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.pitch.kalman import kalman_pitch, kalman_pitch_reference
+    >>> w, z = np.sin(np.arange(50) / 5.0), np.cos(np.arange(50) / 7.0)
+    >>> a = kalman_pitch(w, z, 50.0).pitch_deg
+    >>> b = kalman_pitch_reference(w, z, 50.0).pitch_deg
+    >>> print(bool(np.max(np.abs(a - b)) < 1e-9))
+    True
+    """
+    fs, params, w, z, valid, x0, b0, sd0, sb0 = _setup(
+        gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
+        initial_pitch_sd_deg, initial_bias_sd_dps)
+    dt = 1.0 / fs
+    phi = np.array([[1.0, -dt], [0.0, 1.0]])            # eq. 4.29
+    h = np.array([[1.0, 0.0]])
+    q = np.diag(params.q_diag(fs))                       # eq. 4.35, physical units
+    r = params.acc_noise_deg ** 2
+    x = np.array([x0, b0])
+    p = np.diag([sd0 ** 2, sb0 ** 2])
+    n = w.shape[0]
+    out_pitch, out_bias, out_var = np.empty(n), np.empty(n), np.empty(n)
+    out_gain, out_innov = np.zeros((n, 2)), np.full(n, np.nan)
+    for k in range(n):
+        if k > 0:
+            rate = w[k] if np.isfinite(w[k]) else 0.0
+            x = np.array([x[0] + (rate - x[1]) * dt, x[1]])   # eq. 4.36
+            p = phi @ p @ phi.T + q                          # eq. 4.31
+        trusted = valid[k] if valid.size else True
+        if trusted and np.isfinite(z[k]):
+            s = (h @ p @ h.T)[0, 0] + r
+            gain = (p @ h.T)[:, 0] / s                       # eq. 4.32
+            innovation = z[k] - x[0]
+            x = x + gain * innovation                        # eq. 4.33
+            p = (np.eye(2) - np.outer(gain, h[0])) @ p       # eq. 4.34
+            out_gain[k] = gain
+            out_innov[k] = innovation
+        out_pitch[k], out_bias[k], out_var[k] = x[0], x[1], p[0, 0]
+    return PitchEstimate(out_pitch, out_bias, out_gain, out_innov, out_var)
+
+
+#: Calm and intense parameter sets for :func:`gated_kalman_pitch` (physical
+#: counterparts of the lab's gating: trust the accelerometer less when intense).
+DEFAULT_CALM = KalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.1, acc_noise_deg=2.0)
+DEFAULT_INTENSE = KalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.01, acc_noise_deg=20.0)
+
+
+def _mask(name, intense, n):
+    m = np.ascontiguousarray(intense)
+    if m.dtype != np.bool_:
+        raise ValueError(f"{name} must be a boolean array, got dtype {m.dtype}")
+    if m.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) like gyro_dps, got {m.shape}")
+    return m
+
+
+def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanParams = DEFAULT_CALM,
+                       intense_params: KalmanParams = DEFAULT_INTENSE, *, initial_pitch_deg=None,
+                       initial_bias_dps=0.0, initial_bias_sd_dps=1.0, obs_valid=None,
+                       smooth=False) -> PitchEstimate:
+    """Gated Kalman filter: parameters switched by a motion-intensity mask (reference facts section 4).
+
+    Parameters
+    ----------
+    gyro_dps, acc_pitch_deg, fs_hz
+        As in :func:`kalman_pitch`.
+    intense : array_like of bool, shape (n,)
+        True where motion is intense (e.g. :func:`gaitwatch_lib.orientation.pitch.intensity.fsd_intensity`).
+    calm : KalmanParams, default :data:`DEFAULT_CALM`
+        Parameters where ``intense`` is False.
+    intense_params : KalmanParams, default :data:`DEFAULT_INTENSE`
+        Parameters where ``intense`` is True.
+    initial_pitch_deg, initial_bias_dps, initial_bias_sd_dps, obs_valid
+        As in :func:`kalman_pitch` (initial angle SD: ``calm.acc_noise_deg``).
+    smooth : bool, default False
+        Run the Rauch-Tung-Striebel smoother over the gated filter (offline).
+
+    Returns
+    -------
+    PitchEstimate
+
+    Notes
+    -----
+    At sample k, :math:`Q_k` and :math:`R_k` of :func:`kalman_pitch` are those
+    of ``intense_params`` if ``intense[k]`` else those of ``calm``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.pitch.kalman import gated_kalman_pitch
+    >>> z = np.r_[np.zeros(100), np.full(100, 30.0)]   # a 30-degree disturbance ...
+    >>> hot = np.arange(200) >= 100                      # ... flagged intense
+    >>> est = gated_kalman_pitch(np.zeros(200), z, 100.0, hot)
+    >>> print(bool(est.pitch_deg[120] < 10.0))           # barely followed
+    True
+    """
+    fs = _check_fs(fs_hz)
+    calm = _check_params("calm", calm)
+    hot = _check_params("intense_params", intense_params)
+    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
+    m = _mask("intense", intense, w.shape[0])
+    x0, b0 = _initial_state(z, valid, initial_pitch_deg, initial_bias_dps)
+    sb0 = _check_positive("initial_bias_sd_dps", initial_bias_sd_dps)
+    sets = [(*calm.q_diag(fs), calm.acc_noise_deg ** 2), (*hot.q_diag(fs), hot.acc_noise_deg ** 2)]
+    return _run(w, z, valid, fs, x0, b0, calm.acc_noise_deg ** 2, sb0 ** 2, sets, sel=m,
+                smooth=bool(smooth))
+
+
+def smooth_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanParams(), *,
+                 obs_noise_deg=None, initial_pitch_deg=None, initial_bias_dps=0.0,
+                 initial_pitch_sd_deg=None, initial_bias_sd_dps=1.0, obs_valid=None) -> PitchEstimate:
+    """Rauch-Tung-Striebel smoother over :func:`kalman_pitch` (offline: uses the whole recording).
+
+    Parameters
+    ----------
+    gyro_dps, acc_pitch_deg, fs_hz, params
+        As in :func:`kalman_pitch`.
+    obs_noise_deg : array_like, shape (n,), optional
+        Per-sample standard deviation of the observation (degrees), replacing
+        ``params.acc_noise_deg`` (e.g. :func:`acc_norm_obs_noise_deg`); a
+        non-finite value skips that update.
+    initial_pitch_deg, initial_bias_dps, initial_pitch_sd_deg, initial_bias_sd_dps, obs_valid
+        As in :func:`kalman_pitch`.
+
+    Returns
+    -------
+    PitchEstimate
+        Smoothed angle, bias and angle variance; gain and innovation of the
+        forward pass.
+
+    Notes
+    -----
+    After the forward filter, for k = n-2 ... 0:
+
+    .. math::
+        C_k = P_k \\Phi^T (P_{k+1}^-)^{-1},\\quad
+        x_k^s = x_k + C_k (x_{k+1}^s - x_{k+1}^-),\\quad
+        P_k^s = P_k + C_k (P_{k+1}^s - P_{k+1}^-) C_k^T
+
+    Memory: besides the outputs (6 floats per sample), a flag per sample and
+    the forward covariance's ``P[0, 1], P[1, 1]`` (2 floats) where it is not
+    in steady state are kept for the backward pass (``P[0, 0]`` is the
+    forward variance output); the priors are recomputed.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.pitch.kalman import kalman_pitch, smooth_pitch
+    >>> rng = np.random.default_rng(0)
+    >>> t = np.arange(2000) / 100.0
+    >>> truth = 20 * np.sin(t)
+    >>> gyro = 20 * np.cos(t) + rng.normal(0, 1, t.size)
+    >>> acc = truth + rng.normal(0, 2, t.size)
+    >>> e_f = np.std(kalman_pitch(gyro, acc, 100.0).pitch_deg - truth)
+    >>> e_s = np.std(smooth_pitch(gyro, acc, 100.0).pitch_deg - truth)
+    >>> print(bool(e_s < e_f))
+    True
+    """
+    fs, params, w, z, valid, x0, b0, sd0, sb0 = _setup(
+        gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
+        initial_pitch_sd_deg, initial_bias_sd_dps)
+    qa, qb = params.q_diag(fs)
+    r = None
+    if obs_noise_deg is not None:
+        sd = np.asarray(obs_noise_deg, dtype=np.float64)
+        if sd.shape != w.shape:
+            raise ValueError(f"obs_noise_deg must have shape {w.shape} like gyro_dps, got {sd.shape}")
+        if np.any(sd[np.isfinite(sd)] <= 0):
+            raise ValueError("obs_noise_deg must be positive where finite")
+        r = np.ascontiguousarray(sd * sd)
+    return _run(w, z, valid, fs, x0, b0, sd0 ** 2, sb0 ** 2, [(qa, qb, params.acc_noise_deg ** 2)],
+                rvec=r, smooth=True)
+
+
+# ---------------------------------------------------------------------------
+# observation models
+# ---------------------------------------------------------------------------
+
+
+def acc_norm_obs_noise_deg(acc_g, base_deg, norm_gain_deg_per_g):
+    """Observation noise of the accelerometer angle from the deviation of ``|a|`` from 1 g.
+
+    Parameters
+    ----------
+    acc_g : array_like, shape (n, 3) or (n, 2)
+        Accelerometer in g (any sign convention, see :mod:`gaitwatch_lib.conventions`).
+    base_deg : float
+        Standard deviation at rest (degrees), > 0.
+    norm_gain_deg_per_g : float
+        Added standard deviation per g of ``| |a| - 1 |`` (degrees per g), >= 0.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        :math:`\\sigma_k = \\sqrt{\\sigma_0^2 + (c\\,||a_k| - 1|)^2}` in
+        degrees; NaN where ``acc_g`` is NaN (those updates are then skipped).
+
+    Notes
+    -----
+    A motion acceleration :math:`d` perturbs the angle by up to
+    :math:`|d|/g` rad while changing the norm by at most :math:`|d|`;
+    ``| |a| - 1 |`` is therefore a lower bound of the disturbance.
+    With ``c`` about 57 deg/g the bound is used as a 1-sigma error.
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.orientation.pitch.kalman import acc_norm_obs_noise_deg
+    >>> print(acc_norm_obs_noise_deg([[0, 0, 1.0], [0, 0, 1.5]], 2.0, 40.0).round(2))
+    [ 2.  20.1]
+    """
+    a = np.asarray(acc_g, dtype=float)
+    if a.ndim != 2 or a.shape[1] not in (2, 3):
+        raise ValueError(f"acc_g must have shape (n, 3) or (n, 2), got {a.shape}")
+    s0 = _check_positive("base_deg", base_deg)
+    c = float(norm_gain_deg_per_g)
+    if not math.isfinite(c) or c < 0:
+        raise ValueError(f"norm_gain_deg_per_g must be finite and >= 0, got {norm_gain_deg_per_g!r}")
+    dev = np.abs(np.linalg.norm(a, axis=1) - 1.0)
+    return np.sqrt(s0 * s0 + (c * dev) ** 2)
+
+
+def lever_arm_acceleration_g(rate_dps, fs_hz, lever_arm_m, cutoff_hz, gravity_ms2=9.80665):
+    """Acceleration of a sensor turning about a fixed axis parallel to its Y axis, in g.
+
+    Parameters
+    ----------
+    rate_dps : array_like, shape (n,)
+        Rate about the body Y axis (deg/s), right-hand rule (see
+        :mod:`gaitwatch_lib.conventions`).
+    fs_hz : float
+        Sampling rate (Hz).
+    lever_arm_m : sequence of 2 floats
+        ``(p_x, p_z)``: the sensor's position relative to the axis, in the
+        body X and Z axes (metres).
+    cutoff_hz : float
+        Cut-off of the zero-phase 2nd-order Butterworth low-pass applied to
+        the rate before differentiating (offline; must be below ``fs_hz / 2``).
+    gravity_ms2 : float, default 9.80665
+        The g used to express the result in g.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        Kinematic acceleration :math:`\\dot\\omega \\times p + \\omega \\times (\\omega \\times p)`
+        in the body frame, in g. A gravity-positive accelerometer (this
+        project's convention) reads ``g_b - result``: add the result to
+        remove the motion.
+
+    Notes
+    -----
+    With :math:`\\omega = (0, w, 0)` and :math:`p = (p_x, 0, p_z)`:
+
+    .. math:: a = (\\dot w p_z - w^2 p_x,\\; 0,\\; -\\dot w p_x - w^2 p_z)
+
+    in rad/s, rad/s^2 and m. NaN rates are linearly interpolated before
+    filtering.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.pitch.kalman import lever_arm_acceleration_g
+    >>> a = lever_arm_acceleration_g(np.full(100, 180.0), 100.0, (0.0, 1.0), 10.0, 1.0)
+    >>> print(np.round(a[50], 3))   # centripetal pi^2 m/s^2 towards the axis (-z)
+    [ 0.    0.   -9.87]
+    """
+    fs = _check_fs(fs_hz)
+    w = np.asarray(rate_dps, dtype=float)
+    if w.ndim != 1:
+        raise ValueError(f"rate_dps must be one-dimensional (n,), got shape {w.shape}")
+    p = np.asarray(lever_arm_m, dtype=float)
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"lever_arm_m must be two finite numbers (p_x, p_z) in m, got {lever_arm_m!r}")
+    fc = _check_positive("cutoff_hz", cutoff_hz)
+    if fc >= fs / 2:
+        raise ValueError(f"cutoff_hz must be below fs_hz / 2 = {fs / 2}, got {cutoff_hz!r}")
+    g = _check_positive("gravity_ms2", gravity_ms2)
+    bad = ~np.isfinite(w)
+    if bad.all():
+        raise ValueError("rate_dps has no finite sample")
+    if bad.any():
+        idx = np.arange(w.size)
+        w = np.interp(idx, idx[~bad], w[~bad])
+    w = np.radians(w)
+    if w.size > 9:
+        b, a = scipy.signal.butter(2, fc / (fs / 2))
+        w = scipy.signal.filtfilt(b, a, w)
+    wd = np.gradient(w) * fs if w.size > 1 else np.zeros_like(w)
+    px, pz = p
+    return np.column_stack([wd * pz - w * w * px, np.zeros_like(w), -wd * px - w * w * pz]) / g
+
+
+# ---------------------------------------------------------------------------
+# the lab's parametrisation
+# ---------------------------------------------------------------------------
+
+
+def _lab_variances(w, z):
+    vg = float(_nanvar(w))
+    va = float(_nanvar(z))
+    if not (vg > 0 and va > 0):
+        raise ValueError("gyro_dps and acc_pitch_deg must vary (their variances scale Q and R)")
+    return vg, va
+
+
+def _lab_qr(variances, alpha, beta):
+    alpha = _check_positive("alpha", alpha)
+    beta = _check_positive("beta", beta)
+    vg, va = variances
+    return beta * vg, beta * va, alpha * va
+
+
+def lab_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, alpha, beta, *, obs_valid=None) -> PitchEstimate:
+    """The lab's 2-state Kalman filter with its ``(alpha, beta)`` parametrisation (reference facts section 4).
+
+    Parameters
+    ----------
+    gyro_dps, acc_pitch_deg, fs_hz
+        As in :func:`kalman_pitch`.
+    alpha : float
+        Observation scale: ``R = alpha * var(acc_pitch_deg)``, > 0.
+    beta : float
+        Process scale: ``Q = beta * diag(var(gyro_dps), var(acc_pitch_deg))``, > 0.
+    obs_valid : array_like of bool, optional
+        As in :func:`kalman_pitch`.
+
+    Returns
+    -------
+    PitchEstimate
+
+    Notes
+    -----
+    As the lab ran it: ``Q = beta diag(var(w), var(z))`` (the order of the
+    lab's code; the manual's eq. 4.35 writes the angle variance first),
+    ``R = alpha var(z)``, ``P0 = I``, the state started at the first
+    accelerometer angle; only ``beta / alpha`` and the data's variances
+    matter. Defects of the lab's code NOT copied: its loop skipped the last
+    sample (here every sample has an estimate); it started the bias at the
+    first gyro sample (here at 0, since a first sample taken in motion is
+    not a bias); its variances were taken with NaNs propagating (here
+    ``nanvar``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.pitch.kalman import lab_kalman_pitch
+    >>> t = np.arange(1000) / 100.0
+    >>> est = lab_kalman_pitch(10 * np.cos(t), 10 * np.sin(t), 100.0, alpha=1000, beta=0.001)
+    >>> print(est.pitch_deg.shape)
+    (1000,)
+    """
+    fs = _check_fs(fs_hz)
+    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
+    qr = _lab_qr(_lab_variances(w, z), alpha, beta)
+    x0, b0 = _initial_state(z, valid, None, 0.0)
+    return _run(w, z, valid, fs, x0, b0, 1.0, 1.0, [qr])
+
+
+#: The lab's default gating sets ``(alpha, beta)`` (reference facts section 4).
+LAB_GATED_CALM = (100.0, 0.001)
+LAB_GATED_INTENSE = (10000.0, 1e-5)
+
+
+def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm=LAB_GATED_CALM,
+                           intense_ab=LAB_GATED_INTENSE, *, obs_valid=None) -> PitchEstimate:
+    """The lab's gated Kalman filter: :func:`lab_kalman_pitch` with ``(alpha, beta)`` switched by a mask.
+
+    Parameters
+    ----------
+    gyro_dps, acc_pitch_deg, fs_hz
+        As in :func:`kalman_pitch`.
+    intense : array_like of bool, shape (n,)
+        True where motion is intense.
+    calm, intense_ab : (float, float)
+        ``(alpha, beta)`` of the calm and intense samples; defaults the lab's
+        (100, 0.001) and (10000, 1e-5).
+    obs_valid : array_like of bool, optional
+        As in :func:`kalman_pitch`.
+
+    Returns
+    -------
+    PitchEstimate
+    """
+    fs = _check_fs(fs_hz)
+    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
+    m = _mask("intense", intense, w.shape[0])
+    v = _lab_variances(w, z)
+    sets = [_lab_qr(v, *calm), _lab_qr(v, *intense_ab)]
+    x0, b0 = _initial_state(z, valid, None, 0.0)
+    return _run(w, z, valid, fs, x0, b0, 1.0, 1.0, sets, sel=m)
+
+
+# ---------------------------------------------------------------------------
+# time axis
+# ---------------------------------------------------------------------------
+
+
+def check_uniform_time(time_s, fs_hz, rtol=0.01):
+    """Raise if a time axis has missing or non-uniform samples at ``fs_hz``.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (n,)
+        Time stamps in seconds, increasing.
+    fs_hz : float
+        The expected sampling rate (Hz), > 0.
+    rtol : float, default 0.01
+        Allowed relative deviation of each interval from ``1 / fs_hz``.
+
+    Raises
+    ------
+    ValueError
+        Naming the first offending index, its interval and the expected one
+        (a gap, a repeated or a backwards time stamp, or NaN).
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.orientation.pitch.kalman import check_uniform_time
+    >>> check_uniform_time([0.0, 0.01, 0.02], 100.0)
+    >>> try:
+    ...     check_uniform_time([0.0, 0.01, 0.03], 100.0)
+    ... except ValueError as e:
+    ...     print(str(e)[:40])
+    time_s is not uniform at 100.0 Hz: inter
+    """
+    fs = _check_fs(fs_hz)
+    t = np.asarray(time_s, dtype=float)
+    if t.ndim != 1:
+        raise ValueError(f"time_s must be one-dimensional, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise ValueError(f"time_s[{i}] is not finite ({t[i]})")
+    if t.size < 2:
+        return
+    d = np.diff(t)
+    bad = np.abs(d * fs - 1.0) > rtol
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"time_s is not uniform at {fs} Hz: interval between samples {i} and {i + 1} "
+                         f"is {d[i]:.6g} s (gap of {d[i] * fs - 1:.3g} samples), expected {1 / fs:.6g} s "
+                         f"+- {rtol:.0%}; resample with resample_uniform()")
+
+
+def resample_uniform(time_s, values, fs_hz):
+    """Resample signals onto a uniform time axis by linear interpolation.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (n,)
+        Strictly increasing time stamps (s).
+    values : array_like, shape (n,) or (n, m)
+        Samples at ``time_s``; NaN samples are ignored by the interpolation.
+    fs_hz : float
+        Output rate (Hz), > 0.
+
+    Returns
+    -------
+    t_uniform : ndarray, shape (k,)
+        ``time_s[0] + arange(k) / fs_hz`` up to ``time_s[-1]``.
+    values_uniform : ndarray, shape (k,) or (k, m)
+
+    Raises
+    ------
+    ValueError
+        If time is not strictly increasing or finite, or lengths differ.
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.orientation.pitch.kalman import resample_uniform
+    >>> t, v = resample_uniform([0.0, 0.1, 0.3], [0.0, 1.0, 3.0], 10.0)
+    >>> print(t.round(2), v.round(2))
+    [0.  0.1 0.2 0.3] [0. 1. 2. 3.]
+    """
+    fs = _check_fs(fs_hz)
+    t = np.asarray(time_s, dtype=float)
+    v = np.asarray(values, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"time_s must be one-dimensional with at least 2 samples, got shape {t.shape}")
+    if v.shape[0] != t.shape[0]:
+        raise ValueError(f"values must have {t.shape[0]} rows like time_s, got {v.shape[0]}")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(~(np.diff(t) > 0))[0]) if np.all(np.isfinite(t)) else -1
+        raise ValueError(f"time_s must be finite and strictly increasing (problem at index {i})")
+    k = int(np.floor((t[-1] - t[0]) * fs + 1e-9)) + 1
+    tu = t[0] + np.arange(k) / fs
+    cols = v.reshape(v.shape[0], -1)
+    out = np.empty((k, cols.shape[1]))
+    for j in range(cols.shape[1]):
+        ok = np.isfinite(cols[:, j])
+        out[:, j] = np.interp(tu, t[ok], cols[ok, j]) if ok.any() else np.nan
+    return tu, out.reshape((k,) + v.shape[1:])

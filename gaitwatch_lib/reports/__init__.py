@@ -1,0 +1,9 @@
+"""Stage 5, reports: executing the notebooks into HTML, a study's jobs, summary and paper outputs.
+
+- :mod:`~gaitwatch_lib.reports.runner`: papermill execution, self-contained HTML, the index
+- :mod:`~gaitwatch_lib.reports.jobs`: which reports a study gets
+- :mod:`~gaitwatch_lib.reports.summary`: ``summary.csv`` and ``paper/`` (figures and tables)
+- :mod:`~gaitwatch_lib.reports.provenance`: library version, git commit, inputs with SHA-256
+- :mod:`~gaitwatch_lib.reports.reference`: the reviewed reference outputs, compared with a fresh build
+- :mod:`~gaitwatch_lib.reports.notebook`, :mod:`~gaitwatch_lib.reports.overview`: helpers the notebooks call
+"""

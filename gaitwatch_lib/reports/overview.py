@@ -1,0 +1,103 @@
+"""The device-and-study overview (the first report): tables of a study, manoeuvre plots.
+
+Each manoeuvre recording of chapters 2 and 3 is plotted the way the manual's
+figures 2.4-2.9 and 3.1-3.10 show it: the raw counts of the channels the
+manoeuvre exercises against time, and, for the random-orientation
+recordings of the trunk accelerometer and magnetometer, the 3-D point cloud.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gaitwatch_lib.figures import new_figure, plot_channels
+from gaitwatch_lib.io.recording import read_recording
+
+#: Which of the manual's figures a manoeuvre corresponds to, by (chapter, sensor).
+MANUAL_FIGURES = {
+    ("axes", "acc"): "figures 2.4-2.6 (accelerometer axis identification)",
+    ("axes", "gyro"): "figures 2.7-2.8 (gyroscope sense of rotation)",
+    ("axes", "mag"): "figure 2.9 (magnetometer axis identification)",
+    ("calibration", "acc"): "figures 3.1-3.4 (quasi-static positions)",
+    ("calibration", "mag"): "figures 3.5-3.7 (random magnetometer motion)",
+    ("calibration", "gyro"): "figures 3.9-3.10 (gyroscope calibration device)",
+}
+
+
+def study_table(study):
+    """One row per recording and trial of a study: what it is, its file, rate and duration."""
+    import pandas as pd
+
+    rows = []
+    for r in study.recordings:
+        rec = read_recording(r.gaitwatch)
+        rows.append({"id": r.id, "kind": f"ch. {'2' if r.chapter == 'axes' else '3'} {r.chapter}",
+                     "what": f"{r.unit} {r.sensor} {r.axis}", "file": r.gaitwatch.name,
+                     "rate (Hz)": rec.fs_hz, "duration (s)": round(rec.duration_s, 2),
+                     "start": rec.header.start.isoformat(sep=" ") if rec.header.start else "-"})
+    for t in study.trials:
+        rec = read_recording(t.gaitwatch)
+        rows.append({"id": t.id, "kind": "ch. 5 trial", "what": t.experiment.replace("_", " "),
+                     "file": t.gaitwatch.name, "rate (Hz)": rec.fs_hz,
+                     "duration (s)": round(rec.duration_s, 2),
+                     "start": rec.header.start.isoformat(sep=" ") if rec.header.start else "-"})
+    return pd.DataFrame(rows).set_index("id")
+
+
+def manoeuvre_channels(profile, unit: str, sensor: str) -> list[int]:
+    """Raw channels of a unit's sensor in the profile (sorted)."""
+    units = [u.strip() for u in unit.replace(";", ",").split(",")]
+    return sorted({c.channel for c in profile.channels if c.unit in units and c.sensor == sensor})
+
+
+def plot_manoeuvre(entry, profile, rec=None):
+    """Plot one manoeuvre recording like the manual's figure for it.
+
+    Parameters
+    ----------
+    entry : study_manifest.ManoeuvreRecording
+    profile : DeviceProfile
+        Gives the channels of ``entry.unit`` / ``entry.sensor``.
+    rec : GaitWatchRecording, optional
+        Already-read recording of ``entry.gaitwatch``.
+
+    Returns
+    -------
+    list of Figure
+        The signals against time; for calibration recordings of the trunk
+        accelerometer or the magnetometer also the 3-D cloud (figures 3.2, 3.5).
+    """
+    rec = rec or read_recording(entry.gaitwatch)
+    chans = manoeuvre_channels(profile, entry.unit, entry.sensor)
+    ref = MANUAL_FIGURES.get((entry.chapter, entry.sensor), "")
+    title = f"{entry.id}: {entry.unit} {entry.sensor} {entry.axis}" + (f" - cf. manual {ref}" if ref else "")
+    series = {}
+    if entry.sensor == "mag":
+        mag = rec.magnetometer_counts()
+        series = {f"mag {ax} (ch23)": mag[:, k] for k, ax in enumerate("xyz")}
+    else:
+        names = rec.channel_names
+        series = {f"ch{c} {names[c - 1]}": rec.channel(c) for c in chans}
+    figs = [plot_channels(rec.time_s, series, title=title, ylabel="raw (counts)")]
+    if entry.chapter == "calibration" and (entry.sensor == "mag" or (entry.unit == "trunk" and entry.sensor == "acc")):
+        xyz = np.column_stack(list(series.values())[:3]) if entry.sensor == "mag" else np.column_stack(
+            [rec.channel(profile.channel_of("trunk", "acc", ax)) for ax in "xyz"])
+        figs.append(plot_cloud(xyz, f"{entry.id}: raw 3-D cloud (cf. manual figure "
+                                    f"{'3.5' if entry.sensor == 'mag' else '3.2'})"))
+    return figs
+
+
+def plot_cloud(xyz, title: str = "", max_points: int = 4000):
+    """3-D scatter of raw triaxial samples (every k-th sample, at most ``max_points``)."""
+    xyz = np.asarray(xyz, dtype=float)
+    step = max(1, len(xyz) // max_points)
+    fig, _ = new_figure(1, 1, 4.5, 4.2)
+    fig.clear()
+    ax = fig.add_subplot(projection="3d")
+    p = xyz[::step]
+    ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=2, c=np.arange(len(p)), cmap="viridis")
+    ax.set_xlabel("x (counts)")
+    ax.set_ylabel("y (counts)")
+    ax.set_zlabel("z (counts)")
+    ax.set_title(title, fontsize=8)
+    return fig

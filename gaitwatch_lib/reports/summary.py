@@ -1,0 +1,283 @@
+"""Study-wide results: ``summary.csv``, paper figures (PDF, SVG) and tables (CSV, LaTeX).
+
+Everything here is computed from :func:`gaitwatch_lib.validation.trial.validate_trial`
+on every trial of a study, with the same parameters the reports use, so the
+paper's numbers are the reports' numbers. Written under ``<out>/``:
+
+- ``summary.csv``: one row per experiment x trial x segment x method, with
+  the agreement against Qualisys (``rmse_deg``, ``bias_deg``, ``corr``, ...)
+  and, for simulated trials, against the truth (``truth_rmse_deg``, ...);
+  methods include the honest leave-one-trial-out tuned variants
+  (``kf-loo``, ``smoother-loo``) and the lab's per-trial optimisation
+  (``kf-per-trial``, optimistic by construction);
+- ``paper/``: ``fig_pitch_<experiment>``, ``fig_rmse_by_experiment``,
+  ``fig_bland_altman`` (PDF with embedded fonts and SVG, one style), and
+  ``table_rmse`` / ``table_sync`` as CSV and LaTeX.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import html
+from pathlib import Path
+
+import numpy as np
+
+from gaitwatch_lib.atomic import atomic_path, write_text_atomic
+from gaitwatch_lib.figures import SEGMENT_TITLES, new_figure, save_figure
+from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
+from gaitwatch_lib.tuning.legs import leave_one_out, method_kwargs, optimise_each
+from gaitwatch_lib.validation.metrics import agreement, static_offset_deg
+from gaitwatch_lib.validation.trial import SEGMENTS, validate_trial
+from gaitwatch_lib.validation.figures import METHOD_COLORS, SEGMENT_ORDER, plot_all_segments
+
+EXPERIMENT_ORDER = ("fast_walking", "jumping", "leg_swing", "freezing", "normal_gait")
+LOO_METHODS = ("kf", "smoother")
+
+
+def _validate_or_flag(trial, prof, methods):
+    """:func:`validate_trial`, or a result with no segments and the error in ``problems``."""
+    from gaitwatch_lib.errors import GaitWatchError
+    from gaitwatch_lib.validation.trial import TrialValidation
+
+    try:
+        return validate_trial(trial, prof, methods)
+    except (GaitWatchError, OSError, ValueError, KeyError) as exc:
+        return TrialValidation(trial.id, trial.experiment, float("nan"), np.zeros(0), None, slice(0, 0), {}, {},
+                               [f"failed: {exc}"], None, trial.subject)
+
+
+def validate_study(study, methods=METHODS, workers: int = 1) -> list:
+    """:func:`validate_trial` on every trial (threads); a trial that fails is flagged, the others go on."""
+    prof = study.profile()
+    if workers <= 1:
+        return [_validate_or_flag(t, prof, methods) for t in study.trials]
+    with cf.ThreadPoolExecutor(workers) as pool:
+        return list(pool.map(lambda t: _validate_or_flag(t, prof, methods), study.trials))
+
+
+def _rows_for(tv, method, est_by_seg, extra=None):
+    rows = []
+    for seg, sv in tv.segments.items():
+        est = est_by_seg[seg]
+        q = agreement(est, sv.reference_deg)
+        row = {"experiment": tv.experiment, "trial": tv.trial_id, "segment": seg, "method": method,
+               "rmse_deg": q.rmse_deg, "bias_deg": q.bias_deg, "sd_deg": q.sd_deg, "max_abs_deg": q.max_abs_deg,
+               "corr": q.corr, "loa_low_deg": q.loa_low_deg, "loa_high_deg": q.loa_high_deg,
+               "rom_estimate_deg": q.rom_estimate_deg, "rom_reference_deg": q.rom_reference_deg,
+               "n_samples": q.n, "gap_fraction": sv.gap_fraction, "saturated_fraction": sv.saturated_fraction}
+        if sv.truth_deg is not None:
+            qt = agreement(est, sv.truth_deg)
+            row.update(truth_rmse_deg=qt.rmse_deg, truth_bias_deg=qt.bias_deg, truth_corr=qt.corr)
+            row["reference_rmse_deg"] = agreement(sv.reference_deg, sv.truth_deg).rmse_deg
+        if tv.sync is not None:
+            row.update(sync_offset_s=tv.sync.offset_s, sync_drift_ppm=tv.sync.drift_ppm)
+        row.update(extra or {})
+        rows.append(row)
+    return rows
+
+
+def _retuned(tv, method, flat):
+    out = {}
+    kwargs = method_kwargs(method, flat)
+    for seg, sv in tv.segments.items():
+        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, **kwargs)
+        try:
+            est = est - static_offset_deg(est, sv.reference_deg, tv.quiet)
+        except ValueError:
+            pass
+        out[seg] = est
+    return out
+
+
+def summary_frame(validations, loo: bool = True, per_trial: bool = True, max_evaluations: int = 100):
+    """The rows of ``summary.csv`` as a DataFrame (see the module docstring)."""
+    import pandas as pd
+
+    vals = [v for v in validations if v.segments]
+    rows = []
+    for tv in vals:
+        for method in next(iter(tv.segments.values())).estimates_deg:
+            rows += _rows_for(tv, method, {s: sv.estimates_deg[method] for s, sv in tv.segments.items()})
+    if loo and len(vals) >= 2:
+        for method in LOO_METHODS:
+            for tv, res in zip(vals, leave_one_out(method, vals, max_evaluations)):
+                rows += _rows_for(tv, f"{method}-loo", _retuned(tv, method, res["params"]))
+    if per_trial:
+        for tv, res in zip(vals, optimise_each("kf", vals, max_evaluations)):
+            rows += _rows_for(tv, "kf-per-trial", _retuned(tv, "kf", res["params"]))
+    return pd.DataFrame(rows)
+
+
+def sync_frame(validations):
+    """Per trial: the synchronisation found and, for simulated trials, the truth and the errors."""
+    import pandas as pd
+
+    rows = []
+    for tv in validations:
+        r = {"experiment": tv.experiment, "trial": tv.trial_id,
+             "offset_s": tv.sync.offset_s if tv.sync else np.nan,
+             "drift_ppm": tv.sync.drift_ppm if tv.sync else np.nan,
+             "correlation": tv.sync.correlation if tv.sync else np.nan}
+        if tv.truth_sync and tv.sync:
+            r.update(true_offset_s=tv.truth_sync["offset_s"], true_drift_ppm=tv.truth_sync["drift_ppm"],
+                     offset_error_samples=(tv.sync.offset_s - tv.truth_sync["offset_s"]) * tv.fs_hz,
+                     drift_error_ppm=tv.sync.drift_ppm - tv.truth_sync["drift_ppm"])
+        r["problems"] = "; ".join(tv.problems)
+        rows.append(r)
+    return pd.DataFrame(rows)
+
+
+def rmse_by_experiment(summary, value: str = "rmse_deg"):
+    """Experiments x methods: mean over trials and segments of ``value``."""
+    t = summary.pivot_table(index="experiment", columns="method", values=value, aggfunc="mean")
+    order = [e for e in EXPERIMENT_ORDER if e in t.index] + [e for e in t.index if e not in EXPERIMENT_ORDER]
+    return t.loc[order]
+
+
+def _write_table(df, stem: Path, caption: str, overwrite: bool = True) -> list[Path]:
+    csv = stem.with_suffix(".csv")
+    write_text_atomic(csv, df.to_csv(float_format="%.4g"), overwrite=overwrite)
+    tex = stem.with_suffix(".tex")
+    body = df.to_latex(float_format="%.2f", na_rep="--", caption=caption, label=f"tab:{stem.name}",
+                       escape=True)
+    write_text_atomic(tex, body, overwrite=overwrite)
+    return [csv, tex]
+
+
+def fig_rmse_by_experiment(summary, methods=("acc", "lab-kf", "kf", "kf-loo", "smoother", "inertial", "mekf", "vqf")):
+    """Grouped bars: mean RMSE against Qualisys per experiment and method."""
+    t = rmse_by_experiment(summary)
+    methods = [m for m in methods if m in t.columns]
+    fig, axes = new_figure(1, 1, 7.0, 2.8)
+    ax = axes[0, 0]
+    width = 0.8 / max(1, len(methods))
+    x = np.arange(len(t.index))
+    for i, m in enumerate(methods):
+        ax.bar(x + i * width, t[m].to_numpy(), width, label=m, color=METHOD_COLORS.get(m.split("-loo")[0]),
+               hatch="//" if m.endswith("-loo") else None, edgecolor="white", lw=0.3)
+    ax.set_xticks(x + 0.4 - width / 2, [e.replace("_", " ") for e in t.index])
+    ax.set_yscale("log")
+    ax.set_ylabel("pitch RMSE vs Qualisys (deg)")
+    ax.legend(ncol=4, fontsize=7)
+    return fig
+
+
+def fig_bland_altman(validations, method: str = "inertial", max_points: int = 3000):
+    """Bland-Altman of one method against Qualisys, one panel per experiment, segments pooled."""
+    exps = [e for e in EXPERIMENT_ORDER if any(v.experiment == e and v.segments for v in validations)]
+    fig, axes = new_figure(1, max(1, len(exps)), 7.0, 2.4, sharey=True)
+    for ax, exp in zip(axes[0], exps):
+        e_all, r_all = [], []
+        for v in validations:
+            if v.experiment == exp:
+                for sv in v.segments.values():
+                    e_all.append(sv.estimates_deg[method])
+                    r_all.append(sv.reference_deg)
+        e, r = np.concatenate(e_all), np.concatenate(r_all)
+        ok = np.isfinite(e) & np.isfinite(r)
+        step = max(1, ok.sum() // max_points)
+        ax.scatter((0.5 * (e + r))[ok][::step], (e - r)[ok][::step], s=0.5, alpha=0.3,
+                   color=METHOD_COLORS.get(method))
+        q = agreement(e, r)
+        for y, ls in ((q.bias_deg, "-"), (q.loa_low_deg, "--"), (q.loa_high_deg, "--")):
+            ax.axhline(y, color="k", lw=0.6, ls=ls)
+        ax.set_title(f"{exp.replace('_', ' ')}\nLoA [{q.loa_low_deg:.1f}, {q.loa_high_deg:.1f}]", fontsize=7)
+        ax.set_xlabel("mean (deg)")
+    axes[0, 0].set_ylabel(f"{method} - Qualisys (deg)")
+    return fig
+
+
+def _motion_window(tv, length_s: float = 10.0):
+    start = tv.quiet.stop / tv.fs_hz if tv.quiet.stop else 0.0
+    return (start, start + length_s)
+
+
+def write_paper(validations, summary, out_dir, overwrite: bool = True) -> list[Path]:
+    """Paper figures and tables under ``out_dir`` (see the module docstring)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    for exp in EXPERIMENT_ORDER:
+        tv = next((v for v in validations if v.experiment == exp and v.segments), None)
+        if tv is not None:
+            fig = plot_all_segments(tv, ("kf", "inertial"), window_s=_motion_window(tv))
+            fig.axes[0].set_title(f"{exp.replace('_', ' ').capitalize()}: GaitWatch vs. Qualisys ({tv.trial_id})")
+            files += save_figure(fig, out / f"fig_pitch_{exp}", overwrite=overwrite)
+    if len(summary):
+        files += save_figure(fig_rmse_by_experiment(summary), out / "fig_rmse_by_experiment", overwrite=overwrite)
+        files += save_figure(fig_bland_altman(validations), out / "fig_bland_altman", overwrite=overwrite)
+        t = rmse_by_experiment(summary)
+        files += _write_table(t, out / "table_rmse", "Pitch RMSE (deg) against Qualisys, mean over trials and "
+                                                     "the four leg segments.", overwrite)
+        if "truth_rmse_deg" in summary:
+            tt = rmse_by_experiment(summary, "truth_rmse_deg")
+            files += _write_table(tt, out / "table_rmse_truth", "Pitch RMSE (deg) against the simulation's truth.",
+                                  overwrite)
+    files += _write_table(sync_frame(validations).set_index("trial"), out / "table_sync",
+                          "Synchronisation of GaitWatch and Qualisys per trial.", overwrite)
+    return files
+
+
+def summary_html(summary, sync) -> str:
+    """The index page's summary: mean RMSE per experiment and method, synchronisation per trial."""
+    if not len(summary):
+        return ""
+    t = rmse_by_experiment(summary).round(2)
+    parts = ["<h2>Summary: pitch RMSE against Qualisys (deg), mean over trials and segments</h2>",
+             t.to_html(na_rep="-"),
+             "<p>Methods ending in <code>-loo</code> were tuned on the other subjects (one-subject studies: the other trials); "
+             "<code>kf-per-trial</code> was optimised on the trial it is scored on (the lab's way, optimistic). "
+             "Full table: <a href='summary.csv'>summary.csv</a>; paper figures and tables: "
+             "<a href='paper/'>paper/</a>.</p>"]
+    if "truth_rmse_deg" in summary:
+        parts += ["<h3>Against the simulation's truth (deg)</h3>",
+                  rmse_by_experiment(summary, "truth_rmse_deg").round(2).to_html(na_rep="-")]
+    parts += ["<h3>Synchronisation</h3>", sync.round(5).to_html(index=False, na_rep="-")]
+    return "\n".join(parts)
+
+
+def _outputs_key(study) -> str:
+    import hashlib
+
+    from gaitwatch_lib.reports.notebook import study_inputs
+    from gaitwatch_lib.reports.provenance import sha256_file, source_fingerprint
+
+    h = hashlib.sha256(source_fingerprint().encode())
+    for p in study_inputs(study) + [t.truth for t in study.trials if t.truth is not None]:
+        h.update(str(p).encode())
+        h.update(sha256_file(p).encode())
+    return h.hexdigest()
+
+
+def write_study_outputs(study, out_dir, workers: int = 2, force: bool = False) -> str:
+    """Validate every trial, write ``summary.csv`` and ``paper/``; return HTML for the index.
+
+    Skipped (the stored HTML returned) when the study's files and the library
+    are unchanged since the outputs were written, unless ``force``.
+    """
+    import json
+
+    out = Path(out_dir)
+    meta = out / "summary.json"
+    key = _outputs_key(study)
+    if not force and meta.exists() and (out / "summary.csv").exists():
+        try:
+            stored = json.loads(meta.read_text())
+            if stored.get("cache_key") == key:
+                return stored["html"]
+        except (OSError, ValueError, KeyError):
+            pass
+    vals = validate_study(study, workers=workers)
+    import sys
+
+    for tv in vals:  # what the reports flag, on the console too
+        for p in tv.problems:
+            print(f"flagged: {tv.trial_id}: {p}", file=sys.stderr)
+    summary = summary_frame(vals)
+    with atomic_path(out / "summary.csv", overwrite=True) as tmp:
+        summary.to_csv(tmp, index=False, float_format="%.6g")
+    write_paper(vals, summary, out / "paper")
+    html_text = summary_html(summary, sync_frame(vals))
+    write_text_atomic(meta, json.dumps({"cache_key": key, "html": html_text}), overwrite=True)
+    return html_text

@@ -1,0 +1,319 @@
+"""The validation protocol of manual chapter 5, one trial at a time.
+
+For one trial (a GaitWatch recording and its Qualisys capture):
+
+1. calibrate the GaitWatch recording with the device profile;
+2. compute each leg segment's pitch from the markers (triangle method, short
+   gaps interpolated, long ones left out; a segment whose markers are missing
+   is skipped and flagged, the others go on);
+3. synchronise the two clocks from the signals (offset and drift,
+   :mod:`gaitwatch_lib.validation.synchronisation`) and resample the marker pitch onto
+   the GaitWatch time axis;
+4. estimate every segment's pitch with every method of :mod:`gaitwatch_lib.orientation.leg_pitch`;
+5. remove each estimate's static offset against the reference over the quiet
+   standing at the start (the IMU and the marker triangle are not mounted
+   parallel), as the lab did;
+6. score every method against Qualisys, and, for a simulated trial, against
+   the simulation's truth: the difference between the two is what the
+   reference itself costs.
+
+Everything is in the project's convention (:mod:`gaitwatch_lib.conventions`).
+The truth of a simulated trial is read only in step 6 and only when asked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gaitwatch_lib.device.profile import LEG_UNITS, calibrate_recording
+from gaitwatch_lib.errors import SynchronisationError
+from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
+from gaitwatch_lib.validation.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
+from gaitwatch_lib.io.qualisys import MarkerNotFoundError, read_markers
+from gaitwatch_lib.validation.marker_pitch import segment_pitch
+from gaitwatch_lib.io.recording import read_recording
+from gaitwatch_lib.validation.synchronisation import estimate_sync
+
+SEGMENTS = LEG_UNITS  #: left_thigh, left_shank, right_thigh, right_shank
+
+#: What makes each experiment hard (shown in its report).
+EXPERIMENT_NOTES = {
+    "fast_walking": "fast walking: large accelerations at heel strike and in swing disturb the accelerometer "
+                    "angle most at the thigh, which moves fastest",
+    "jumping": "jumping: landing impacts of several g saturate the +-3 g leg accelerometers and the "
+               "+-500 deg/s gyroscopes; the filter must not trust those samples",
+    "leg_swing": "leg swing: one leg swings like a pendulum while the other stands; the swinging unit's "
+                 "accelerometer sees a large centripetal and tangential acceleration",
+    "freezing": "freezing of gait: normal gait interrupted by 3-8 Hz trembling in place and festinating "
+                "steps; small fast oscillations the accelerometer angle cannot follow",
+    "normal_gait": "normal gait: the reference case of the lab's treadmill study",
+}
+
+#: Cycle kind per experiment (for per-cycle metrics).
+CYCLE_KIND = {"fast_walking": "stride", "normal_gait": "stride", "freezing": "stride",
+              "jumping": "jump", "leg_swing": "swing"}
+
+
+@dataclass(frozen=True)
+class SegmentValidation:
+    """One segment of one trial, on the GaitWatch time axis (degrees)."""
+
+    segment: str
+    reference_deg: np.ndarray  #: marker pitch, NaN outside the capture and in long gaps
+    estimates_deg: dict  #: method -> pitch after static alignment
+    static_offsets_deg: dict  #: method -> offset removed
+    truth_deg: np.ndarray | None  #: simulation truth (static-aligned like the reference), or None
+    gap_fraction: float  #: marker frames still missing after gap filling
+    saturated_fraction: float  #: GaitWatch samples with a saturated sensor
+    cycles: list  #: (start, stop) sample indices
+    gyro_y_dps: np.ndarray = None  #: the calibrated inputs the methods ran on (for tuning)
+    acc_xz_g: np.ndarray = None
+    acc_saturated: np.ndarray = None
+
+
+@dataclass(frozen=True)
+class TrialValidation:
+    """The result of :func:`validate_trial`."""
+
+    trial_id: str
+    experiment: str
+    fs_hz: float
+    time_s: np.ndarray
+    sync: object  #: SyncResult or None
+    quiet: slice
+    segments: dict  #: segment -> SegmentValidation
+    skipped: dict  #: segment -> reason
+    problems: list = field(default_factory=list)
+    truth_sync: dict | None = None  #: true offset_s, drift_ppm of a simulated trial
+    subject: str = ""
+
+    def metrics_rows(self, scored=None) -> list[dict]:
+        """One row per segment x method x reference ('qualisys', 'truth')."""
+        rows = []
+        for seg, sv in self.segments.items():
+            for method, est in sv.estimates_deg.items():
+                refs = [("qualisys", sv.reference_deg)] + ([("truth", sv.truth_deg)] if sv.truth_deg is not None else [])
+                for ref_name, ref in refs:
+                    m = agreement(est, ref, mask=scored)
+                    rows.append({"experiment": self.experiment, "trial": self.trial_id, "segment": seg,
+                                 "method": method, "reference": ref_name, **m.as_dict(),
+                                 "static_offset_deg": sv.static_offsets_deg[method],
+                                 "gap_fraction": sv.gap_fraction, "saturated_fraction": sv.saturated_fraction})
+        return rows
+
+    def metrics(self, scored=None):
+        """:meth:`metrics_rows` as a pandas DataFrame."""
+        import pandas as pd
+
+        return pd.DataFrame(self.metrics_rows(scored))
+
+    def cycle_rows(self, method: str) -> list[dict]:
+        """Per-cycle metrics of one method against Qualisys, every segment."""
+        out = []
+        for seg, sv in self.segments.items():
+            for row in per_cycle(sv.estimates_deg[method], sv.reference_deg, sv.cycles):
+                out.append({"segment": seg, "method": method, "cycle_kind": CYCLE_KIND.get(self.experiment, "cycle"),
+                            **row})
+        return out
+
+
+def _truth(trial):
+    if trial.truth is None:
+        return None
+    from gaitwatch_lib.io.truth import load_truth
+
+    return load_truth(trial.truth)
+
+
+def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, marker_method: str = "triangle",
+                   forward_axis="+x", with_truth: bool = True, method_params: dict | None = None) -> TrialValidation:
+    """Run the validation protocol on one trial (see the module docstring).
+
+    Parameters
+    ----------
+    trial : study_manifest.Trial
+    profile : DeviceProfile
+    methods : sequence of str
+        Methods of :mod:`gaitwatch_lib.orientation.leg_pitch` to run.
+    max_gap_s : float, default 0.1
+        Marker gaps up to this length are interpolated; longer ones are excluded.
+    marker_method : {"triangle", "line"}
+    forward_axis : str, default "+x"
+        Walking direction in the Qualisys lab frame.
+    with_truth : bool, default True
+        Also compare with the simulation's truth when the trial has one.
+    method_params : dict, optional
+        ``method -> dict`` of keyword parameters (e.g. tuned on other trials).
+
+    Returns
+    -------
+    TrialValidation
+        ``problems`` lists what was flagged (skipped segments, failed
+        synchronisation, high gap fractions); when synchronisation fails the
+        result has no segments and the reason in ``problems``.
+    """
+    method_params = method_params or {}
+    rec = read_recording(trial.gaitwatch)
+    sig = calibrate_recording(rec, profile)
+    fs = sig.fs_hz
+    n = rec.n_samples
+    t = sig.time_s
+    markers = read_markers(trial.qualisys)
+    problems, skipped = [], {}
+    if not (20.0 <= markers.rate_hz <= 2000.0):
+        problems.append(f"{trial.qualisys.name}: Qualisys frame rate {markers.rate_hz} Hz is unexpected "
+                        "(20-2000 Hz); check the export")
+    mpitch = {}
+    for seg in SEGMENTS:
+        try:
+            mp = segment_pitch(markers, seg, method=marker_method, max_gap_s=max_gap_s, forward_axis=forward_axis)
+        except (MarkerNotFoundError, ValueError) as exc:
+            skipped[seg] = f"markers: {exc}"
+            problems.append(f"{seg} skipped: {exc}")
+            continue
+        if mp.missing_fraction > 0.5:
+            skipped[seg] = f"markers missing in {mp.missing_fraction:.0%} of the frames"
+            problems.append(f"{seg} skipped: markers missing in {mp.missing_fraction:.0%} of the frames")
+            continue
+        mpitch[seg] = mp
+    rates = {seg: sig.gyro_dps[seg][:, 1] for seg in SEGMENTS}
+    truth = _truth(trial) if with_truth else None
+    truth_sync = None
+    if truth is not None:
+        truth_sync = {"offset_s": truth["qualisys_clock"]["offset_s"], "drift_ppm": truth["qualisys_clock"]["drift_ppm"]}
+    try:
+        sync = estimate_sync({s: rates[s] for s in mpitch}, fs, {s: mp.pitch_deg for s, mp in mpitch.items()},
+                             markers.rate_hz)
+    except SynchronisationError as exc:
+        problems.append(f"synchronisation failed: {exc}")
+        return TrialValidation(trial.id, trial.experiment, fs, t, None, slice(0, 0), {}, skipped, problems,
+                               truth_sync, trial.subject)
+    try:
+        quiet = quiet_period([rates[s] for s in SEGMENTS], fs)
+    except ValueError as exc:
+        problems.append(f"no quiet standing found for the static alignment: {exc}")
+        quiet = slice(0, int(2 * fs))
+    segs = {}
+    for seg, mp in mpitch.items():
+        ref = sync.resample(mp.time_s, mp.pitch_deg, t)
+        q_ok = np.isfinite(ref[quiet])
+        if q_ok.sum() < 0.2 * fs:
+            # the quiet standing must be inside the capture for the static alignment
+            problems.append(f"{seg}: fewer than 0.2 s of the quiet standing lie inside the capture")
+        w, a = sig.gyro_dps[seg][:, 1], sig.acc_g[seg][:, [0, 2]]
+        sat = sig.saturated[f"{seg}/acc"] | sig.saturated[f"{seg}/gyro"]
+        ests, offs = {}, {}
+        for method in methods:
+            est = leg_pitch(method, w, a, fs, saturated=sig.saturated[f"{seg}/acc"], **method_params.get(method, {}))
+            try:
+                off = static_offset_deg(est, ref, quiet)
+            except ValueError:
+                off = 0.0
+            ests[method] = est - off
+            offs[method] = off
+        tr = None
+        if truth is not None:
+            tr = np.asarray(truth["arrays"][f"pitch_deg/{seg}"], dtype=float)[:n]
+            try:
+                tr = tr + static_offset_deg(ref, tr, quiet)  # the same static alignment as the estimates
+            except ValueError:
+                pass
+        t_capture = sync.to_gaitwatch_time(mp.time_s[[0, -1]])
+        inside = (t >= t_capture[0]) & (t <= t_capture[1])
+        gap = float(np.mean(~np.isfinite(ref[inside]))) if inside.any() else 1.0
+        if gap > 0.1:
+            problems.append(f"{seg}: {gap:.0%} of the overlap has no marker pitch (long gaps)")
+        segs[seg] = SegmentValidation(seg, ref, ests, offs, tr, gap, float(sat.mean()), detect_cycles(w, fs),
+                                      w, a, sig.saturated[f"{seg}/acc"])
+    return TrialValidation(trial.id, trial.experiment, fs, t, sync, quiet, segs, skipped, problems, truth_sync,
+                           trial.subject)
+
+
+def rmse_table(metrics, reference: str = "qualisys", value: str = "rmse_deg"):
+    """Segments x methods table of one metric against one reference (pandas DataFrame)."""
+    d = metrics[metrics["reference"] == reference]
+    return d.pivot_table(index="segment", columns="method", values=value, sort=False).round(2)
+
+
+def trial_heading(trial) -> str:
+    """Markdown heading and note for a trial's report."""
+    note = EXPERIMENT_NOTES.get(trial.experiment, "")
+    return (f"## {trial.experiment.replace('_', ' ').capitalize()}: trial `{trial.id}`\n\n"
+            f"Subject {trial.subject}. What makes this experiment hard: {note}.")
+
+
+def find_trial(study, trial_id: str = "", experiment: str = ""):
+    """The trial ``trial_id``, else the first trial of ``experiment``."""
+    if trial_id:
+        return study.trial(trial_id)
+    trials = study.trials_of(experiment)
+    if not trials:
+        raise KeyError(f"study {study.name!r} has no {experiment!r} trial")
+    return trials[0]
+
+
+def load_truth_pitch(trial, segment: str, kind: str = "marker_axis"):
+    """The simulation's truth for one segment, ``(time_s, pitch_deg)`` on the GaitWatch clock.
+
+    ``kind="marker_axis"``: the axis the markers define, without soft-tissue
+    motion; ``kind="imu"``: the IMU's true pitch. ``(None, None)`` for a
+    trial without truth (a real recording).
+    """
+    if kind not in ("marker_axis", "imu"):
+        raise ValueError(f"kind={kind!r}: must be 'marker_axis' or 'imu'")
+    truth = _truth(trial)
+    if truth is None:
+        return None, None
+    key = f"marker_axis_pitch_deg/{segment}" if kind == "marker_axis" else f"pitch_deg/{segment}"
+    return np.asarray(truth["arrays"]["time_s"], float), np.asarray(truth["arrays"][key], float)
+
+
+def marker_method_errors(trial, markers, sync, max_gap_s: float = 0.1) -> dict:
+    """RMSE (deg) of the two-marker and the triangle pitch against the marker-axis truth, per segment.
+
+    Empty for a trial without truth. The comparison is on the GaitWatch clock
+    through ``sync``; it measures what soft-tissue motion and marker noise
+    cost each method.
+    """
+    out = {}
+    for seg in SEGMENTS:
+        t_true, p_true = load_truth_pitch(trial, seg)
+        if t_true is None:
+            return {}
+        for method in ("line", "triangle"):
+            try:
+                mp = segment_pitch(markers, seg, method=method, max_gap_s=max_gap_s)
+            except (MarkerNotFoundError, ValueError):
+                continue
+            t = sync.to_gaitwatch_time(mp.time_s)
+            ref = np.interp(t, t_true, p_true, left=np.nan, right=np.nan)
+            out[f"{seg}_{method}_rmse_deg"] = agreement(mp.pitch_deg, ref).rmse_deg
+    return out
+
+
+def load_truth_bias(trial, unit: str, profile=None, axis: str = "y"):
+    """The gyroscope bias a filter should find in the calibrated signal, ``(time_s, bias_dps)``.
+
+    The simulation knows the sensor's true bias and the device's true
+    constants; calibrated with ``profile`` (which may differ from the truth,
+    as the lab's 2013 constants differ from a unit's present ones) the rate
+    is ``w_cal = (k_true / k) (w + bias) + (b_true - b) / k``, so the bias
+    seen in the calibrated rate is ``(k_true / k) bias + (b_true - b) / k``.
+    ``(None, None)`` for a trial without truth.
+    """
+    truth = _truth(trial)
+    if truth is None:
+        return None, None
+    from gaitwatch_lib.device.profile import load_profile
+
+    arr = truth["arrays"]
+    k_axis = "xyz".index(axis)
+    b = np.asarray(arr[f"gyro_bias_dps/{unit}"], float)
+    b = b[:, k_axis] if b.ndim == 2 else b
+    if profile is not None:
+        true_prof = load_profile(trial.truth.parent / truth["device_profile"])
+        ct, cu = true_prof.gyro[unit][axis], profile.gyro[unit][axis]
+        b = ct.k / cu.k * b + (ct.b - cu.b) / cu.k
+    return np.asarray(arr["bias_time_s"], float), b
