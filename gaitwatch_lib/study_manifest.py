@@ -80,6 +80,7 @@ from pathlib import Path
 
 from gaitwatch_lib.atomic import write_text_atomic
 from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.device.profile import default_profile, load_profile
 
 STUDY_FORMAT = "gaitwatch-study"
 STUDY_FORMAT_VERSION = 1
@@ -226,8 +227,6 @@ class Study:
 
     def profile(self):
         """Load the study's device profile (:class:`~gaitwatch_lib.device.profile.DeviceProfile`)."""
-        from gaitwatch_lib.device.profile import default_profile, load_profile
-
         if self.device_profile == "default":
             return default_profile()
         return load_profile(self.device_profile)

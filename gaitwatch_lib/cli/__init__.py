@@ -19,8 +19,9 @@ import json
 import sys
 
 from gaitwatch_lib import __version__
-
+from gaitwatch_lib.cli._help import plain
 from gaitwatch_lib.cli.bench import BENCHMARKS
+from gaitwatch_lib.cli.inspect import _cmd_inspect
 
 
 def _delegate(module: str, argv: list[str]) -> int:
@@ -32,7 +33,7 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(
         prog="gaitwatch", description="GaitWatch validation workflow",
-        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=plain(__doc__))
     parser.add_argument("--version", action="version", version=f"gaitwatch_lib {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     p = sub.add_parser("inspect", help="describe a GaitWatch or Qualisys file")
@@ -60,7 +61,6 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0
     try:
-        from gaitwatch_lib.cli.inspect import _cmd_inspect
 
         return _cmd_inspect(args)
     except (ValueError, FileNotFoundError, KeyError) as exc:

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 
 from gaitwatch_lib.reports.jobs import run_study
+from gaitwatch_lib.cli._help import plain
 
 
 def main(argv=None) -> int:
     """``gaitwatch reports``: build every report of the default study into ``reports/``."""
-    parser = argparse.ArgumentParser(prog="gaitwatch reports", description=main.__doc__)
+    parser = argparse.ArgumentParser(prog="gaitwatch reports", description=plain(main.__doc__))
     parser.add_argument("--study", default=None, help="study manifest (default: the default study)")
     parser.add_argument("--out", default=None, help="output folder (default: reports/)")
     parser.add_argument("--only", default=None, help="comma-separated report names")

@@ -15,11 +15,12 @@ import argparse
 import time
 
 from gaitwatch_lib.simulate.study import DEFAULT_SEED, simulate_study
+from gaitwatch_lib.cli._help import plain
 
 
 def main(argv=None) -> int:
     """Run the command; returns the exit status (0 on success)."""
-    ap = argparse.ArgumentParser(prog="gaitwatch simulate", description=__doc__.splitlines()[0],
+    ap = argparse.ArgumentParser(prog="gaitwatch simulate", description=plain(__doc__.splitlines()[0]),
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out_dir", metavar="OUT_DIR", help="study folder to write (study.toml and data)")
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed (default {DEFAULT_SEED})")

@@ -11,10 +11,11 @@ from __future__ import annotations
 import argparse
 
 from gaitwatch_lib.reports.jobs import run_study
+from gaitwatch_lib.cli._help import plain
 
 
 def main(argv) -> int:
-    parser = argparse.ArgumentParser(prog="gaitwatch study", description=__doc__,
+    parser = argparse.ArgumentParser(prog="gaitwatch study", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="action", required=True)
     p = sub.add_parser("run", help="build every report of a study")

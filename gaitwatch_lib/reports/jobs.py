@@ -15,6 +15,7 @@ from gaitwatch_lib.reports.notebook import study_inputs
 from gaitwatch_lib.paths import REPO_ROOT, default_study_manifest, reports_dir, resolve
 from gaitwatch_lib.reports.runner import ReportJob, kept_result, run_jobs, write_index
 from gaitwatch_lib.study_manifest import load_study
+from gaitwatch_lib.reports.summary import write_study_outputs
 
 
 def _param_path(p: Path) -> str:
@@ -69,8 +70,6 @@ def study_jobs(study_path=None) -> list[ReportJob]:
 
 def after_reports(results, out_dir, study_path=None, force: bool = False) -> str:
     """Study-wide outputs after the reports ran (``summary.csv``, ``paper/``); HTML for the index."""
-    from gaitwatch_lib.reports.summary import write_study_outputs
-
     manifest = resolve(study_path) if study_path else default_study_manifest()
     return write_study_outputs(load_study(manifest), out_dir, force=force)
 

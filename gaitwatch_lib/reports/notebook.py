@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 
 from gaitwatch_lib.figures import use_style
+from gaitwatch_lib.paths import default_study_manifest, resolve
+from gaitwatch_lib.study_manifest import load_study
+from gaitwatch_lib.device.profile import load_profile
 
 
 def setup() -> None:
@@ -52,17 +55,11 @@ def print_numbers(decimals: int = 3, **values) -> None:
 
 def open_study(study: str = ""):
     """Load a study manifest: ``""`` means the default study; relative paths are from the repo root."""
-    from gaitwatch_lib.paths import default_study_manifest, resolve
-    from gaitwatch_lib.study_manifest import load_study
-
     return load_study(resolve(study) if study else default_study_manifest())
 
 
 def open_profile(study, profile: str = ""):
     """The device profile a report uses: ``profile`` if given, else the study's."""
-    from gaitwatch_lib.device.profile import load_profile
-    from gaitwatch_lib.paths import resolve
-
     return load_profile(resolve(profile)) if profile else study.profile()
 
 

@@ -15,7 +15,6 @@ import html
 import json
 import platform
 import subprocess
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -164,6 +163,3 @@ def source_fingerprint() -> str:
             h.update(p.read_bytes())
     return h.hexdigest()
 
-
-if __name__ == "__main__":  # pragma: no cover
-    print(record(sys.argv[1:]))

@@ -30,8 +30,8 @@ from gaitwatch_lib.device.profile import write_profile
 from gaitwatch_lib.io.qualisys import MarkerData, write_qtm_mat, write_qtm_tsv
 from gaitwatch_lib.io.recording import make_header, write_gaitwatch_mat
 from gaitwatch_lib.io.truth import TRUTH_FORMAT, load_truth  # noqa: F401 (load_truth: the reader of what this writes)
-from gaitwatch_lib.study_manifest import (EXPERIMENTS, ManoeuvreRecording, SimulationInfo, Study, Subject,
-    Trial, write_study)
+from gaitwatch_lib.study_manifest import (EXPERIMENTS, ManoeuvreRecording, SimulationInfo, Study, Subject, Trial,
+                                          load_study, write_study)
 from gaitwatch_lib.simulate.body import Anthropometry
 from gaitwatch_lib.simulate.device import true_device_profile
 from gaitwatch_lib.simulate.manoeuvres import MANOEUVRE_INFO, MANOEUVRES, simulate_manoeuvre
@@ -296,6 +296,5 @@ def simulate_study(out_dir, seed: int = DEFAULT_SEED, n_subjects: int = 1, trial
                               "chapter 2 and 3 manoeuvres and one trial of each chapter 5 experiment. "
                               "Truth in truth/ (never read by the processing).")
     write_study(study, manifest, overwrite=overwrite)
-    from gaitwatch_lib.study_manifest import load_study
 
     return load_study(manifest)

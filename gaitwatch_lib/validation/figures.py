@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from gaitwatch_lib.figures import COLORS, SEGMENT_TITLES, new_figure
+from gaitwatch_lib.validation.metrics import agreement
+from gaitwatch_lib.validation.marker_pitch import fill_gaps, segment_marker_labels, segment_pitch
 
 METHOD_COLORS = {"acc": COLORS["acc"], "gyro": COLORS["gyro"], "lab-kf": "#17becf", "kf": COLORS["kf"],
                  "gated-kf": COLORS["gated"], "smoother": COLORS["smoother"], "inertial": "#bcbd22", "mekf": "#e377c2",
@@ -77,8 +79,6 @@ def plot_all_segments(tv, methods=("smoother",), show_truth: bool = False, windo
 
 def plot_bland_altman(tv, method: str = "inertial", max_points: int = 4000):
     """Bland-Altman plots (difference against mean) of one method against Qualisys, per segment."""
-    from gaitwatch_lib.validation.metrics import agreement
-
     segs = [s for s in SEGMENT_ORDER if s in tv.segments]
     fig, axes = new_figure(1, len(segs), 7.0, 2.4, sharey=True)
     for ax, seg in zip(axes[0], segs):
@@ -141,8 +141,6 @@ def plot_sync_evidence(tv):
 
 def plot_marker_trajectories(markers, segment: str, window_s=None):
     """Forward (X) and vertical (Z) coordinates of a segment's three markers against time."""
-    from gaitwatch_lib.validation.marker_pitch import segment_marker_labels
-
     fig, axes = new_figure(2, 1, 7.0, 3.6, sharex=True)
     t = np.arange(markers.n_frames) / markers.rate_hz
     sel = slice(None) if window_s is None else (t >= window_s[0]) & (t <= window_s[1])
@@ -160,8 +158,6 @@ def plot_marker_trajectories(markers, segment: str, window_s=None):
 
 def plot_marker_pitch_methods(markers, segment: str, truth_t=None, truth_deg=None, sync=None, window_s=None):
     """Two-marker line against three-marker triangle pitch of one segment (and the truth, if given)."""
-    from gaitwatch_lib.validation.marker_pitch import segment_pitch
-
     line = segment_pitch(markers, segment, method="line")
     tri = segment_pitch(markers, segment, method="triangle")
     fig, axes = new_figure(2, 1, 7.0, 3.6, sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
@@ -188,8 +184,6 @@ def plot_marker_pitch_methods(markers, segment: str, truth_t=None, truth_deg=Non
 
 def plot_gap_filling(markers, label: str, max_gap_s: float = 0.1, pad_s: float = 0.5):
     """The longest gap of a marker and its neighbourhood: raw, filled (if short enough), left missing."""
-    from gaitwatch_lib.validation.marker_pitch import fill_gaps
-
     raw = markers.marker(label)[:, 2]
     filled, rep = fill_gaps(markers.marker(label), markers.rate_hz, max_gap_s)
     t = np.arange(markers.n_frames) / markers.rate_hz

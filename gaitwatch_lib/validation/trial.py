@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gaitwatch_lib.device.profile import LEG_UNITS, calibrate_recording
+from gaitwatch_lib.device.profile import calibrate_recording, LEG_UNITS, load_profile
 from gaitwatch_lib.errors import SynchronisationError
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 from gaitwatch_lib.validation.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
@@ -35,6 +35,7 @@ from gaitwatch_lib.io.qualisys import MarkerNotFoundError, read_markers
 from gaitwatch_lib.validation.marker_pitch import segment_pitch
 from gaitwatch_lib.io.recording import read_recording
 from gaitwatch_lib.validation.synchronisation import estimate_sync
+from gaitwatch_lib.io.truth import load_truth
 
 SEGMENTS = LEG_UNITS  #: left_thigh, left_shank, right_thigh, right_shank
 
@@ -122,7 +123,6 @@ class TrialValidation:
 def _truth(trial):
     if trial.truth is None:
         return None
-    from gaitwatch_lib.io.truth import load_truth
 
     return load_truth(trial.truth)
 
@@ -306,7 +306,6 @@ def load_truth_bias(trial, unit: str, profile=None, axis: str = "y"):
     truth = _truth(trial)
     if truth is None:
         return None, None
-    from gaitwatch_lib.device.profile import load_profile
 
     arr = truth["arrays"]
     k_axis = "xyz".index(axis)
