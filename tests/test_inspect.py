@@ -12,7 +12,9 @@ import pytest
 from gaitwatch_lib import cli
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.io.inspect_file import SUPPORTED_KINDS, describe_file
-from gaitwatch_lib.io.qualisys import MarkerData, write_qtm_mat, write_qtm_tsv
+from gaitwatch_lib.io.markers import MarkerData
+from gaitwatch_lib.io.qtm_mat import write_qtm_mat
+from gaitwatch_lib.io.qtm_tsv import write_qtm_tsv
 from gaitwatch_lib.io.recording import (DEFAULT_CHANNEL_NAMES, GaitWatchRecording, make_header,
     write_gaitwatch_mat, write_sd_dump)
 

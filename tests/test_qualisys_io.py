@@ -12,8 +12,11 @@ import scipy.io
 
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.paths import shared_dir
-from gaitwatch_lib.io.qualisys import (MarkerData, MarkerNotFoundError, mat_variable_name, read_c3d, read_markers,
-    read_qtm_mat, read_qtm_tsv, write_qtm_mat, write_qtm_tsv)
+from gaitwatch_lib.io.c3d import read_c3d
+from gaitwatch_lib.io.markers import MarkerData, MarkerNotFoundError
+from gaitwatch_lib.io.qtm_mat import mat_variable_name, read_qtm_mat, write_qtm_mat
+from gaitwatch_lib.io.qtm_tsv import read_qtm_tsv, write_qtm_tsv
+from gaitwatch_lib.io.qualisys import read_markers
 
 QTM_DIR = shared_dir() / "data" / "real" / "qtm"
 

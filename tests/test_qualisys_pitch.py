@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.io.qualisys import MarkerData, MarkerNotFoundError
+from gaitwatch_lib.io.markers import MarkerData, MarkerNotFoundError
 from gaitwatch_lib.validation.marker_pitch import (fill_gaps, line_pitch_deg, segment_marker_labels,
     segment_pitch, triangle_pitch_deg)
 

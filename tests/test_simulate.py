@@ -8,7 +8,7 @@ import pytest
 from gaitwatch_lib.conventions import leg_pitch_from_acc_deg
 from gaitwatch_lib.device.profile import LEG_UNITS, calibrate_recording, default_profile
 from gaitwatch_lib.paths import default_study_manifest
-from gaitwatch_lib.io.qualisys import write_qtm_mat
+from gaitwatch_lib.io.qtm_mat import write_qtm_mat
 from gaitwatch_lib.validation.marker_pitch import line_pitch_deg
 from gaitwatch_lib.io.recording import read_gaitwatch_mat, write_gaitwatch_mat
 from gaitwatch_lib.simulate import simulate_trial, true_device_profile

@@ -7,7 +7,9 @@ import pytest
 
 from gaitwatch_lib.reports import notebook
 from gaitwatch_lib.orientation.leg_pitch import METHODS
-from gaitwatch_lib.io.qualisys import MarkerData, read_markers, write_qtm_mat
+from gaitwatch_lib.io.markers import MarkerData
+from gaitwatch_lib.io.qtm_mat import write_qtm_mat
+from gaitwatch_lib.io.qualisys import read_markers
 from gaitwatch_lib.validation.trial import SEGMENTS, load_truth_pitch, validate_trial
 
 

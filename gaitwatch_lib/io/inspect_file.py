@@ -1,8 +1,23 @@
 """Describe any file the project reads: GaitWatch recordings and Qualisys marker files.
 
 Used by ``gaitwatch inspect PATH [--json]``. The kind is decided by content,
-not by name alone: a GaitWatch ``.mat`` holds the variables ``data`` and
-``FileHeader``; a QTM ``.mat`` export holds one struct with ``Trajectories``.
+not by name alone (manual chapter 1 and section 5.1):
+
+- a MATLAB v5 file holding the variables ``data`` and ``FileHeader`` is a
+  GaitWatch recording (``'gaitwatch'``, :mod:`gaitwatch_lib.io.recording`);
+  one holding a single variable is a QTM MAT export (``'qtm-mat'``,
+  :mod:`gaitwatch_lib.io.qtm_mat`, which checks the struct); any other set of
+  variables is refused;
+- other files go to :func:`gaitwatch_lib.io.qualisys.marker_file_kind`: a
+  MATLAB v7.3 QTM export, a C3D file (:mod:`gaitwatch_lib.io.c3d`), or a QTM
+  TSV export (:mod:`gaitwatch_lib.io.qtm_tsv`), which must start with a
+  header line ``KEY<TAB>...`` (a ``.txt`` without one is refused here);
+- a file of whole SD blocks (at least two, ``SD_BLOCK_BYTES`` each) whose
+  5th byte, the channel count, is 1..45 is a GaitWatch SD-card dump
+  (``'gaitwatch-sd'``).
+
+Anything else is refused with a :class:`~gaitwatch_lib.errors.FileFormatError`
+naming the file and listing the supported kinds.
 """
 
 from __future__ import annotations
@@ -13,8 +28,10 @@ from pathlib import Path
 
 import scipy.io
 
-from gaitwatch_lib.io import qualisys as qualisys_io
 from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.io.markers import MarkerData
+from gaitwatch_lib.io.qtm_mat import read_qtm_mat
+from gaitwatch_lib.io.qualisys import marker_file_kind, read_markers
 from gaitwatch_lib.io.recording import SD_BLOCK_BYTES, read_gaitwatch_mat, read_sd_dump
 
 #: Every kind :func:`describe_file` reports.
@@ -48,7 +65,7 @@ def _describe_recording(rec, kind: str) -> dict:
             "channels": list(rec.channel_names)}
 
 
-def _describe_markers(m: qualisys_io.MarkerData) -> dict:
+def _describe_markers(m: MarkerData) -> dict:
     return {"kind": m.kind, "rate_hz": float(m.rate_hz), "n_frames": int(m.n_frames),
             "start": m.timestamp.isoformat() if m.timestamp else None,
             "first_frame": int(m.first_frame), "n_markers": int(m.n_markers),
@@ -94,7 +111,8 @@ def describe_file(path) -> dict:
     Examples
     --------
     >>> import numpy as np, tempfile, os
-    >>> from gaitwatch_lib.io.qualisys import MarkerData, write_qtm_tsv
+    >>> from gaitwatch_lib.io.markers import MarkerData
+    >>> from gaitwatch_lib.io.qtm_tsv import write_qtm_tsv
     >>> p = os.path.join(tempfile.mkdtemp(), "t.tsv")
     >>> _ = write_qtm_tsv(MarkerData(("a", "b"), np.ones((2, 5, 3)), 100.0), p)
     >>> d = describe_file(p)
@@ -116,18 +134,18 @@ def describe_file(path) -> dict:
         if "data" in names and "FileHeader" in names:
             info = _describe_recording(read_gaitwatch_mat(path), "gaitwatch")
         elif len(names) == 1:
-            info = _describe_markers(qualisys_io.read_qtm_mat(path))
+            info = _describe_markers(read_qtm_mat(path))
         else:
             raise FileFormatError(path, f"MAT file with variables {sorted(names)}: neither a "
                                         "GaitWatch recording (data + FileHeader) nor a QTM "
                                         f"export (one struct); {_SUPPORTED_TEXT}")
     else:
-        kind = qualisys_io.marker_file_kind(path)
+        kind = marker_file_kind(path)
         if kind == "qtm-tsv" and not re.match(rb"[A-Z][A-Z0-9_]*\t", head):
             raise FileFormatError(path, "text without a QTM header line (NO_OF_FRAMES ...); "
                                         f"unsupported file; {_SUPPORTED_TEXT}")
         if kind is not None:
-            info = _describe_markers(qualisys_io.read_markers(path))
+            info = _describe_markers(read_markers(path))
         elif _looks_like_sd_dump(path):
             try:
                 info = _describe_recording(read_sd_dump(path), "gaitwatch-sd")

@@ -27,7 +27,7 @@ import datetime as _dt
 
 import numpy as np
 
-from gaitwatch_lib.io.qualisys import MarkerData
+from gaitwatch_lib.io.markers import MarkerData
 from gaitwatch_lib.simulate.body import FS_SIM_HZ, BodyMotion, impact_kernel, impact_train, rot_x, rot_y
 
 SEGMENTS = ("thigh", "shank")

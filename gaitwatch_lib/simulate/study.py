@@ -27,7 +27,9 @@ import numpy as np
 
 from gaitwatch_lib.atomic import atomic_path, write_text_atomic
 from gaitwatch_lib.device.profile import write_profile
-from gaitwatch_lib.io.qualisys import MarkerData, write_qtm_mat, write_qtm_tsv
+from gaitwatch_lib.io.markers import MarkerData
+from gaitwatch_lib.io.qtm_mat import write_qtm_mat
+from gaitwatch_lib.io.qtm_tsv import write_qtm_tsv
 from gaitwatch_lib.io.recording import make_header, write_gaitwatch_mat
 from gaitwatch_lib.io.truth import TRUTH_FORMAT, load_truth  # noqa: F401 (load_truth: the reader of what this writes)
 from gaitwatch_lib.study_manifest import (EXPERIMENTS, ManoeuvreRecording, SimulationInfo, Study, Subject, Trial,

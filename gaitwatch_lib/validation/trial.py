@@ -31,7 +31,8 @@ from gaitwatch_lib.device.profile import calibrate_recording, LEG_UNITS, load_pr
 from gaitwatch_lib.errors import SynchronisationError
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 from gaitwatch_lib.validation.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
-from gaitwatch_lib.io.qualisys import MarkerNotFoundError, read_markers
+from gaitwatch_lib.io.markers import MarkerNotFoundError
+from gaitwatch_lib.io.qualisys import read_markers
 from gaitwatch_lib.validation.marker_pitch import segment_pitch
 from gaitwatch_lib.io.recording import read_recording
 from gaitwatch_lib.validation.synchronisation import estimate_sync

@@ -1,0 +1,334 @@
+"""QTM 3D TSV export (``.tsv``/``.txt``): read and write, older and newer layout.
+
+The layout QTM writes (manual section 5.1; reference facts, section 5): header
+lines ``KEY<TAB>value...`` (``NO_OF_FRAMES``, ``NO_OF_CAMERAS``,
+``NO_OF_MARKERS``, ``FREQUENCY``, ``NO_OF_ANALOG``, ``ANALOG_FREQUENCY``,
+``DESCRIPTION``, ``TIME_STAMP``, ``EVENT``, ``DATA_INCLUDED``,
+``MARKER_NAMES``, optional ``TRAJECTORY_TYPES``), an optional column line
+(``Frame<TAB>Time<TAB><m> X<TAB><m> Y<TAB><m> Z ...``), then one row per
+frame, CRLF or LF. The older layout (QTM 2014) has no ``TRAJECTORY_TYPES``,
+no trailing tab on the column line, Time from 1/FREQUENCY and missing markers
+as ``0, 0, 0``; the newer one (QTM 2020s) has ``TRAJECTORY_TYPES``, a trailing
+tab, Time from 0 and missing markers as empty cells.
+
+:func:`read_qtm_tsv` checks: the file is text (no NUL bytes) starting with
+a header line, ``DATA_INCLUDED`` is 3D (not a 6D rigid-body,
+angle or 2D export), ``FREQUENCY`` is present and a positive number in Hz,
+``MARKER_NAMES`` is present, ``NO_OF_MARKERS`` agrees with it,
+``NO_OF_FRAMES``/``NO_OF_CAMERAS`` are integers, the column line and every
+row have 3 columns per marker (plus Frame and/or Time), every cell is a
+number or empty, ``NO_OF_FRAMES`` agrees with the rows and the first Frame
+is an integer. Anything else is refused with a
+:class:`~gaitwatch_lib.errors.FileFormatError` naming the file, the line and
+the field. :func:`write_qtm_tsv` writes either layout; its output is
+byte-identical for identical input, and a real QTM export read and written
+back in its own layout is byte-identical to the original.
+
+Examples
+--------
+>>> import numpy as np, tempfile, os
+>>> from gaitwatch_lib.io.markers import MarkerData
+>>> p = os.path.join(tempfile.mkdtemp(), "walk.tsv")
+>>> _ = write_qtm_tsv(MarkerData(("knee",), np.full((1, 3, 3), 4.0), 100.0), p, layout="old")
+>>> open(p, "rb").read().splitlines()[-1]
+b'3\\t0.03000\\t4.000\\t4.000\\t4.000'
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from pathlib import Path
+
+import numpy as np
+
+from gaitwatch_lib.atomic import atomic_path
+from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.io.markers import MarkerData, format_qtm_timestamp, parse_qtm_clock, parse_qtm_timestamp
+
+_HEADER_KEY = re.compile(r"^[A-Z][A-Z0-9_]*$")
+
+
+def _parse_rows(path, rows: list[str], ncol: int, first_line: int) -> np.ndarray:
+    """Tab-separated numeric rows -> float array (n_rows, ncol); empty cells -> NaN."""
+    if not rows:
+        return np.zeros((0, ncol))
+    import pandas as pd  # here, not at the top: 0.2 s to import, and only the data rows need it
+
+    try:
+        values = pd.read_csv(io.StringIO("\n".join(rows)), sep="\t", header=None, dtype=float,
+                             names=range(ncol), skip_blank_lines=False,
+                             na_values=[""], keep_default_na=False, engine="c").to_numpy()
+    except (ValueError, pd.errors.ParserError):
+        values = None
+    if values is not None and values.shape == (len(rows), ncol):
+        return values
+    for k, row in enumerate(rows):  # find the culprit for the message
+        for c in row.split("\t"):
+            try:
+                float(c) if c.strip() else None
+            except ValueError:
+                raise FileFormatError(path, f"line {first_line + k}: {c!r} is not a number") from None
+    raise FileFormatError(path, f"lines {first_line}..{first_line + len(rows) - 1}: "
+                                "cannot parse the data rows as numbers")
+
+
+def read_qtm_tsv(path) -> MarkerData:
+    """Read a QTM 3D TSV export, older or newer layout.
+
+    Parameters
+    ----------
+    path : str or Path
+        Header lines ``KEY<TAB>value...`` (``NO_OF_FRAMES``, ``NO_OF_CAMERAS``,
+        ``NO_OF_MARKERS``, ``FREQUENCY``, ..., ``TIME_STAMP``, ``EVENT``,
+        ``DATA_INCLUDED``, ``MARKER_NAMES``, optional ``TRAJECTORY_TYPES``),
+        optionally a column line (``Frame<TAB>Time<TAB><m> X ...``, maybe with a
+        trailing tab), then one row per frame. CRLF or LF.
+
+    Returns
+    -------
+    MarkerData
+        ``kind='qtm-tsv'``; ``first_frame`` is the first ``Frame`` value (1
+        without a Frame column); ``0, 0, 0`` and empty cells become NaN;
+        ``types`` is ``TRAJECTORY_TYPES`` (str per marker) or None. Rows may
+        carry Frame and Time columns or not: that is inferred from the column
+        count (3 per marker, + 2, or + 1 for one of them).
+
+    Raises
+    ------
+    FileFormatError
+        With the file, line number and problem: ``DATA_INCLUDED`` other than
+        3D (a 6D rigid-body or angle export), no ``FREQUENCY``, no
+        ``MARKER_NAMES``, ``NO_OF_MARKERS`` disagreeing with ``MARKER_NAMES``,
+        a row with a wrong number of columns or a non-number, or
+        ``NO_OF_FRAMES`` disagreeing with the rows.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> m = MarkerData(("knee",), np.full((1, 3, 3), 12.5), 120.0)
+    >>> p = os.path.join(tempfile.mkdtemp(), "t.tsv")
+    >>> _ = write_qtm_tsv(m, p)
+    >>> float(read_qtm_tsv(p).marker("knee")[2, 0])
+    12.5
+    """
+    path = Path(path)
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    if "\x00" in text[:4096]:
+        raise FileFormatError(path, "binary content: not a QTM TSV export")
+    lines = text.splitlines()
+    header: dict[str, list[str]] = {}
+    header_line: dict[str, int] = {}
+    i = 0
+    while i < len(lines):
+        cells = lines[i].split("\t")
+        key = cells[0].strip()
+        if not _HEADER_KEY.match(key):
+            break
+        if key == "EVENT":
+            header.setdefault("EVENT", []).append("\t".join(cells[1:]))
+        else:
+            header[key] = [c.strip() for c in cells[1:]]
+            header_line[key] = i + 1
+        i += 1
+    if not header:
+        raise FileFormatError(path, "line 1: no QTM header line (expected NO_OF_FRAMES, "
+                                    "FREQUENCY, MARKER_NAMES ...): not a QTM TSV export")
+    included = (header.get("DATA_INCLUDED") or [""])[0]
+    if "DATA_INCLUDED" in header and included.upper() != "3D":
+        raise FileFormatError(path, f"line {header_line['DATA_INCLUDED']}: DATA_INCLUDED is "
+                                    f"{included!r}: this is not a 3D marker export (6D rigid "
+                                    "body, angle or 2D data cannot be read as markers)")
+    if "FREQUENCY" not in header or not header["FREQUENCY"]:
+        raise FileFormatError(path, "no FREQUENCY header line: the frame rate is unknown")
+    try:
+        rate = float(header["FREQUENCY"][0])
+    except ValueError:
+        raise FileFormatError(path, f"line {header_line['FREQUENCY']}: FREQUENCY is "
+                                    f"{header['FREQUENCY'][0]!r}; expected a number in Hz "
+                                    "(external time base 'EXT' is not supported)") from None
+    if not rate > 0:
+        raise FileFormatError(path, f"line {header_line['FREQUENCY']}: FREQUENCY is {rate}; "
+                                    "expected a positive rate in Hz")
+    if "MARKER_NAMES" not in header:
+        raise FileFormatError(path, "no MARKER_NAMES header line: not a 3D marker export")
+    names = list(header["MARKER_NAMES"])
+    while names and names[-1] == "":
+        names.pop()
+    m = len(names)
+
+    def _int(key):
+        if key not in header or not header[key]:
+            return None
+        try:
+            return int(header[key][0])
+        except ValueError:
+            raise FileFormatError(path, f"line {header_line[key]}: {key} is {header[key][0]!r}; "
+                                        "expected an integer") from None
+
+    n_markers_hdr = _int("NO_OF_MARKERS")
+    if n_markers_hdr is not None and n_markers_hdr != m:
+        raise FileFormatError(path, f"line {header_line['NO_OF_MARKERS']}: NO_OF_MARKERS is "
+                                    f"{n_markers_hdr} but MARKER_NAMES (line "
+                                    f"{header_line['MARKER_NAMES']}) lists {m} names")
+    types = None
+    if "TRAJECTORY_TYPES" in header:
+        tt = list(header["TRAJECTORY_TYPES"])[:m]
+        types = np.array(tt + [""] * (m - len(tt)), dtype=str)
+
+    # optional column line
+    col_names = None
+    if i < len(lines) and lines[i].split("\t")[0].strip() in ("Frame", "Time") \
+            or (i < len(lines) and m and f"{names[0]} X" in lines[i]):
+        col_names = [c.strip() for c in lines[i].split("\t")]
+        while col_names and col_names[-1] == "":
+            col_names.pop()
+        i += 1
+    first_row_line = i + 1
+    rows = lines[i:]
+    while rows and not rows[-1].strip():
+        rows.pop()
+    n_rows = len(rows)
+
+    # how many leading columns
+    if col_names is not None:
+        lead = [c for c in col_names[:2] if c in ("Frame", "Time")]
+        n_lead = len(lead)
+        if len(col_names) != 3 * m + n_lead:
+            raise FileFormatError(path, f"line {first_row_line - 1}: column line has "
+                                        f"{len(col_names)} names; expected {3 * m + n_lead} "
+                                        f"for {m} markers")
+    else:
+        nc = len(rows[0].rstrip("\t").split("\t")) if rows else 3 * m
+        n_lead = nc - 3 * m
+        if n_lead not in (0, 1, 2):
+            raise FileFormatError(path, f"line {first_row_line}: {nc} columns; expected "
+                                        f"{3 * m}, {3 * m + 1} or {3 * m + 2} for {m} markers")
+        if n_lead == 2:
+            lead = ["Frame", "Time"]
+        elif n_lead == 1:
+            first = rows[0].split("\t")[0]
+            lead = ["Frame"] if re.fullmatch(r"\s*\d+\s*", first) else ["Time"]
+        else:
+            lead = []
+    ncol = 3 * m + n_lead
+
+    # column counts by counting tabs (cheap), then one C-level parse of the block
+    for k, row in enumerate(rows):
+        nc = row.count("\t") + 1
+        if nc != ncol:
+            if nc == ncol + 1 and row.endswith("\t"):
+                rows[k] = row[:-1]
+                continue
+            raise FileFormatError(path, f"line {first_row_line + k}: {nc} columns; "
+                                        f"expected {ncol} ({' + '.join(lead + [f'3 x {m} markers'])})")
+    values = _parse_rows(path, rows, ncol, first_row_line)
+    n_frames_hdr = _int("NO_OF_FRAMES")
+    if n_frames_hdr is not None and n_frames_hdr != n_rows:
+        raise FileFormatError(path, f"line {header_line['NO_OF_FRAMES']}: NO_OF_FRAMES is "
+                                    f"{n_frames_hdr} but the file has {n_rows} data rows "
+                                    f"(lines {first_row_line}..{first_row_line + n_rows - 1})")
+    first_frame = 1
+    if "Frame" in lead and n_rows:
+        f0 = values[0, lead.index("Frame")]
+        if not np.isfinite(f0) or f0 != int(f0):
+            raise FileFormatError(path, f"line {first_row_line}: Frame is {f0}; expected an integer")
+        first_frame = int(f0)
+    xyz = values[:, n_lead:].reshape(n_rows, m, 3).transpose(1, 0, 2).copy()
+    zero = (xyz == 0).all(axis=2)
+    xyz[zero] = np.nan
+    xyz[np.isnan(xyz).any(axis=2)] = np.nan
+    n_cam = _int("NO_OF_CAMERAS")
+    return MarkerData(labels=tuple(names), positions_mm=xyz, rate_hz=rate,
+                      first_frame=first_frame,
+                      timestamp=parse_qtm_timestamp("\t".join(header.get("TIME_STAMP", [""]))),
+                      residuals_mm=None, types=types, path=path, kind="qtm-tsv",
+                      n_cameras=n_cam, clock_s=parse_qtm_clock("\t".join(header.get("TIME_STAMP", [""]))))
+
+
+def _format_rate(rate_hz: float) -> str:
+    return str(int(rate_hz)) if float(rate_hz).is_integer() else repr(float(rate_hz))
+
+
+def write_qtm_tsv(markers: MarkerData, path, overwrite: bool = False, layout: str = "new") -> Path:
+    """Write ``markers`` as a QTM 3D TSV export, atomically.
+
+    Parameters
+    ----------
+    markers : MarkerData
+        The trajectories (mm, shape (n_markers, n_frames, 3)); coordinates
+        are rounded to 3 decimals.
+    path : str or Path
+        Target ``.tsv`` (or ``.txt``).
+    overwrite : bool, default False
+        Replace an existing file (else FileExistsError).
+    layout : {'new', 'old'}, default 'new'
+        ``'new'``: as QTM 2020s: ``TRAJECTORY_TYPES`` line, column line
+        ``Frame<TAB>Time<TAB><m> X<TAB><m> Y<TAB><m> Z ... <TAB>`` with a
+        trailing tab, Time from 0 (``(frame - 1) / FREQUENCY``), time stamp with
+        milliseconds, missing markers as empty cells. ``'old'``: as QTM 2014: no
+        ``TRAJECTORY_TYPES``, column line without trailing tab, Time from
+        1/FREQUENCY (``frame / FREQUENCY``), time stamp without milliseconds,
+        missing markers as ``0.000 0.000 0.000``.
+
+    Returns
+    -------
+    Path
+
+    Notes
+    -----
+    CRLF line ends, coordinates with 3 decimals (mm), Time with 5. The
+    time stamp's second value is ``markers.clock_s`` (0 when unknown). A real
+    QTM 3D export read by :func:`read_qtm_tsv` and written back in its layout
+    is byte-identical to the original. The missing-marker convention per layout is the project's
+    choice (reference facts, section 5: zeros or empty cells): the real files
+    at hand have no gaps. :func:`read_qtm_tsv` reads both back as NaN.
+    """
+    if layout not in ("new", "old"):
+        raise ValueError(f"layout={layout!r}: must be 'new' or 'old'")
+    new = layout == "new"
+    pos = np.asarray(markers.positions_mm, dtype=float)
+    n, nf = pos.shape[:2]
+    for lab in markers.labels:
+        if "\t" in lab or "\n" in lab or "\r" in lab:
+            raise ValueError(f"marker label {lab!r} contains a tab or line break")
+    out = [
+        f"NO_OF_FRAMES\t{nf}",
+        f"NO_OF_CAMERAS\t{markers.n_cameras or 0}",
+        f"NO_OF_MARKERS\t{n}",
+        f"FREQUENCY\t{_format_rate(markers.rate_hz)}",
+        "NO_OF_ANALOG\t0",
+        "ANALOG_FREQUENCY\t0",
+        "DESCRIPTION\t--",
+        f"TIME_STAMP\t{format_qtm_timestamp(markers.timestamp, millis=new)}\t{markers.clock_s or 0.0:.8f}",
+        "DATA_INCLUDED\t3D",
+        "MARKER_NAMES\t" + "\t".join(markers.labels),
+    ]
+    if new:
+        t = markers.types
+        if t is not None and np.asarray(t).shape == (n,) and np.asarray(t).dtype.kind in "US":
+            tt = [str(x) for x in np.asarray(t)]
+        else:
+            tt = ["Measured"] * n
+        out.append("TRAJECTORY_TYPES\t" + "\t".join(tt))
+    cols = ["Frame", "Time"] + [f"{lab} {ax}" for lab in markers.labels for ax in "XYZ"]
+    out.append("\t".join(cols) + ("\t" if new else ""))
+    frames = markers.first_frame + np.arange(nf)
+    time = (frames - (1 if new else 0)) / markers.rate_hz
+    missing = np.isnan(pos).any(axis=2)  # (n, nf)
+    flat = np.transpose(pos, (1, 0, 2)).reshape(nf, 3 * n)
+    strs = np.char.mod("%.3f", np.where(np.isnan(flat), 0.0, flat))
+    strs[strs == "-0.000"] = "0.000"
+    miss_cols = np.repeat(missing.T, 3, axis=1)
+    strs[miss_cols] = "" if new else "0.000"
+    lead = np.char.add(np.char.add(frames.astype(str), "\t"), np.char.mod("%.5f", time))
+    body = [lead[k] + "\t" + "\t".join(strs[k]) if n else lead[k] for k in range(nf)]
+    text = "\r\n".join(out + body) + "\r\n"
+    path = Path(path)
+    with atomic_path(path, overwrite) as tmp:
+        tmp.write_bytes(text.encode("utf-8"))
+    return path
