@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitwatch_lib import _checks
 
 #: The kinds of marker file, as :attr:`MarkerData.kind` names them (and
 #: :func:`gaitwatch_lib.io.qualisys.read_markers` understands).
@@ -93,7 +94,7 @@ class MarkerData:
     ValueError
         ``positions_mm`` not of shape (len(labels), n_frames, 3),
         ``residuals_mm`` not of shape (n_markers, n_frames), or ``rate_hz``
-        not a finite positive rate.
+        not a finite positive rate (:func:`gaitwatch_lib._checks.sampling_rate`).
 
     Notes
     -----
@@ -121,9 +122,7 @@ class MarkerData:
                              f"(n_markers={len(labels)}, n_frames, 3)")
         p.flags.writeable = False
         object.__setattr__(self, "positions_mm", p)
-        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"rate_hz={self.rate_hz!r}: must be a positive frame rate in Hz")
-        object.__setattr__(self, "rate_hz", float(self.rate_hz))
+        object.__setattr__(self, "rate_hz", _checks.sampling_rate(self.rate_hz, name="rate_hz"))
         object.__setattr__(self, "first_frame", int(self.first_frame))
         if self.residuals_mm is not None:
             r = np.array(self.residuals_mm, dtype=float)
