@@ -1,6 +1,6 @@
 """C3D files: the 3D points, by an own reader of the C3D standard.
 
-C3D (manual section 5.1; reference facts, section 5) is the motion-capture
+C3D (manual section 5.1; ``docs/qualisys.md``, "C3D") is the motion-capture
 exchange format QTM also exports. A file is 512-byte blocks: the header
 block (byte 1: the parameter section's block; byte 2: 0x50; 16-bit words:
 2 number of points, 3 analog values per frame, 4 and 5 first and last frame,

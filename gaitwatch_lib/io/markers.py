@@ -1,7 +1,7 @@
 """Marker trajectories in memory: :class:`MarkerData`, shared by every marker-file reader.
 
 The readers of the Qualisys exports (manual section 5.1; the layouts are
-those of reference facts, section 5) all return one :class:`MarkerData`:
+described in ``docs/qualisys.md``) all return one :class:`MarkerData`:
 
 - :mod:`gaitwatch_lib.io.qtm_mat`: QTM MATLAB export (v5 and v7.3/HDF5),
 - :mod:`gaitwatch_lib.io.qtm_tsv`: QTM 3D TSV export (older and newer layout),

@@ -1,6 +1,6 @@
 """QTM MATLAB export (``.mat``, MATLAB v5 or v7.3/HDF5): read and write.
 
-The layout QTM writes (manual section 5.1; reference facts, section 5): one
+The layout QTM writes (manual section 5.1; ``docs/qualisys.md``, "QTM MATLAB export"): one
 1x1 struct variable, named after the file (:func:`mat_variable_name`), with
 the fields
 

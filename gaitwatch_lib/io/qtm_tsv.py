@@ -1,6 +1,6 @@
 """QTM 3D TSV export (``.tsv``/``.txt``): read and write, older and newer layout.
 
-The layout QTM writes (manual section 5.1; reference facts, section 5): header
+The layout QTM writes (manual section 5.1; ``docs/qualisys.md``, "QTM TSV export"): header
 lines ``KEY<TAB>value...`` (``NO_OF_FRAMES``, ``NO_OF_CAMERAS``,
 ``NO_OF_MARKERS``, ``FREQUENCY``, ``NO_OF_ANALOG``, ``ANALOG_FREQUENCY``,
 ``DESCRIPTION``, ``TIME_STAMP``, ``EVENT``, ``DATA_INCLUDED``,

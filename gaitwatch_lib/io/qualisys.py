@@ -6,8 +6,8 @@ and returns one :class:`~gaitwatch_lib.io.markers.MarkerData`: labelled
 marker trajectories in mm in the capture volume's frame (Z up, see
 :mod:`gaitwatch_lib.conventions`), shape ``(n_markers, n_frames, 3)``, NaN
 where a marker is missing. The formats, the fields each reader checks and
-the writers are in their own modules (the layouts are those of reference
-facts, section 5):
+the writers are in their own modules (the layouts are described in
+``docs/qualisys.md``):
 
 - ``'qtm-mat'``: :mod:`gaitwatch_lib.io.qtm_mat` (``.mat``, MATLAB v5 or
   v7.3/HDF5; one struct with ``FrameRate`` and ``Trajectories.Labeled``),
