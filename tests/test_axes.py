@@ -5,7 +5,7 @@ import pytest
 
 from gaitwatch_lib.calibration.axes import (IdentificationTrial, identify_accelerometer_axis, identify_axes,
     identify_gyro_axis, identify_magnetometer_axis)
-from gaitwatch_lib.device.profile import counts_from_ellipsoid, counts_from_gyro, default_profile
+from gaitwatch_lib.device.profile import LinearCal, counts_from_ellipsoid, counts_from_gyro, default_profile
 from gaitwatch_lib.errors import CalibrationError
 from gaitwatch_lib.io.recording import multiplex_magnetometer
 
@@ -44,7 +44,6 @@ def gyro_trial(channel, k, b, first=+1, seed=1):
     rest = np.zeros(int(0.5 * FS))
     w = np.concatenate([np.zeros(int(2 * FS))] + [np.r_[first * bump, -first * bump, -first * bump,
                                                         first * bump, rest]] * 4)
-    from gaitwatch_lib.device.profile import LinearCal
     raw = counts_from_gyro(w, LinearCal(k, b)) + np.random.default_rng(seed).normal(0, 2, w.size)
     others = {c.channel: np.full(w.size, 11600.0) + np.random.default_rng(c.channel).normal(0, 2, w.size)
               for c in PROF.channels if c.sensor == "gyro" and c.channel != channel}

@@ -7,8 +7,10 @@ import pytest
 
 from gaitwatch_lib.cli.calibrate import main
 from gaitwatch_lib.cli import main as gaitwatch_main
-from gaitwatch_lib.device.profile import LinearCal, default_profile, load_profile
+from gaitwatch_lib.device.profile import (LinearCal, counts_from_ellipsoid, counts_from_gyro, default_profile,
+    load_profile)
 from gaitwatch_lib.io.recording import write_gaitwatch_mat
+from gaitwatch_lib.paths import default_study_manifest
 
 from test_calibration import (FIELD_G, TRUE_ACC_X, TRUE_GYRO, TRUE_MAG, TRUE_TRUNK, _q, acc2_positions_signal,
                               gyro_turns_signal, hand_held_rotation, mag_random_motion, recording_with,
@@ -74,8 +76,6 @@ def test_ellipsoid_json_trunk_accelerometer(files, capsys):
 
 
 def test_ellipsoid_turned_by_hand_with_gyro_channels(tmp_path, capsys):
-    from gaitwatch_lib.device.profile import counts_from_ellipsoid, counts_from_gyro
-
     base = default_profile()
     r = np.array([0.09, -0.01, 0.02])
     w, f_b, _ = hand_held_rotation(r)
@@ -176,8 +176,6 @@ def test_bad_input_is_a_clear_error(files, capsys):
 
 def test_cli_on_the_default_study_files(capsys):
     """The committed simulated study: the command's numbers against the device's true constants."""
-    from gaitwatch_lib.paths import default_study_manifest
-
     root = default_study_manifest().parent
     truth = root / "truth" / "device_true.toml"
     if not truth.exists():

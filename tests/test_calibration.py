@@ -3,7 +3,7 @@
 The signals are made through the device profile's inverses
 (``counts_from_gyro``, ``counts_from_acc``, ``counts_from_ellipsoid``) with
 noise and int16 quantisation; the simulated study is checked in
-``test_calibration_study`` below.
+``tests/test_calibration_benchmark.py``.
 """
 
 import datetime as dt
@@ -11,13 +11,21 @@ import datetime as dt
 import numpy as np
 import pytest
 
-from gaitwatch_lib.calibration.sensors import (algebraic_ellipsoid, calibrate_biaxial_unit, calibrate_gyro,
-    calibrate_magnetometer, calibrate_trunk_accelerometer, calibrate_two_position, fit_ellipsoid, find_turns,
-    profile_with_calibrations, recording_date, two_position_constants, write_dated_profile)
+from matplotlib.figure import Figure
+
+from gaitwatch_lib.calibration import plots as cp
+from gaitwatch_lib.calibration.common import clipped_mean
+from gaitwatch_lib.calibration.ellipsoid_fit import algebraic_ellipsoid, fit_ellipsoid, rigid_body_matrices
+from gaitwatch_lib.calibration.gyro import calibrate_gyro, find_turns
+from gaitwatch_lib.calibration.profile_update import profile_with_calibrations, recording_date, write_dated_profile
+from gaitwatch_lib.calibration.trunk import calibrate_magnetometer, calibrate_trunk_accelerometer
+from gaitwatch_lib.calibration.two_position import (calibrate_biaxial_unit, calibrate_two_position,
+    two_position_constants)
 from gaitwatch_lib.device.profile import (EllipsoidCal, LinearCal, counts_from_acc, counts_from_ellipsoid,
     counts_from_gyro, default_profile, load_profile)
 from gaitwatch_lib.errors import CalibrationError
-from gaitwatch_lib.io.recording import GaitWatchRecording, make_header, multiplex_magnetometer
+from gaitwatch_lib.io.recording import GaitWatchRecording, demultiplex_magnetometer, make_header, multiplex_magnetometer
+from gaitwatch_lib.simulate.body import smooth_noise, smoothstep
 
 FS = 200.0
 TRUE_GYRO = LinearCal(k=-5.91, b=11603.0)
@@ -106,7 +114,6 @@ def mag_random_motion(cal=TRUE_MAG, n=6000, noise=3.0, seed=3, multiplexed=True)
     if not multiplexed:
         return raw, None
     ch23 = multiplex_magnetometer(raw)
-    from gaitwatch_lib.io.recording import demultiplex_magnetometer
     return demultiplex_magnetometer(ch23), ch23
 
 
@@ -206,8 +213,6 @@ def test_gyro_incomplete_turn_rejected():
 
 
 def test_clipped_mean_drops_the_tails_and_keeps_fractions():
-    from gaitwatch_lib.calibration.sensors import clipped_mean
-
     rng = np.random.default_rng(8)
     x = np.round(rng.normal(11600.4, 3.0, 4000))  # integer counts: the mode cannot give .4
     x[:40] = 11700  # the tail of a turn at the rest's edge
@@ -443,8 +448,6 @@ def hand_held_rotation(r_m=(0.09, -0.01, 0.02), duration_s=90.0, fs_fine=2000.0,
 
 
 def test_rigid_body_matrices_match_finite_difference_physics():
-    from gaitwatch_lib.calibration.sensors import rigid_body_matrices
-
     r = np.array([0.09, -0.01, 0.02])
     w, f_b, g_b = hand_held_rotation(r, duration_s=20.0)
     intervals = [(i, i + 8) for i in range(10, len(w) - 10, 37)]
@@ -502,8 +505,6 @@ def lifted_positions_signal(cal=TRUE_TRUNK, n_positions=18, hold_s=2.0, move_s=1
     (``lift_g cos(2 pi s)`` along gravity, ``s`` the move's phase), where the
     unit hardly turns yet: the lab's 30-count tolerance takes it in.
     """
-    from gaitwatch_lib.simulate.body import smoothstep
-
     rng = np.random.default_rng(seed)
     a = held_directions(sphere_directions(n_positions, seed), hold_s,
                         np.arange(int(move_s * FS))[:, None] / (move_s * FS),
@@ -530,8 +531,6 @@ def test_trunk_accelerometer_positions_trimmed_to_their_still_core():
 def test_still_core_keeps_positions_held_by_hand():
     # a quiet rest on the table, then positions held by hand with 0.03 g of tremor: the quiet part's noise
     # alone would cut the positions apart; their own robust spread widens the core's tolerance
-    from gaitwatch_lib.simulate.body import smoothstep, smooth_noise
-
     rng = np.random.default_rng(3)
     dirs = sphere_directions(18, 3)
     held = held_directions(dirs, 2.0, np.arange(int(1.0 * FS))[:, None] / FS,
@@ -612,10 +611,6 @@ def test_dated_profile_round_trip(tmp_path):
 # --------------------------------------------------------------------------
 
 def test_calibration_figures_are_returned_not_shown():
-    from matplotlib.figure import Figure
-
-    from gaitwatch_lib.calibration import plots as cp
-
     raw, _ = trunk_positions_signal(n_positions=12)
     acc = calibrate_trunk_accelerometer(raw, FS)
     fig = cp.plot_quasi_static_positions(raw, FS, acc.positions)
@@ -631,130 +626,3 @@ def test_calibration_figures_are_returned_not_shown():
     assert len(fig.axes[0].texts) == gcal.n_turns  # each used turn labelled with its k
     fig = cp.plot_turn_scales(gcal, reference_k=TRUE_GYRO.k)
     assert len(fig.axes[0].lines[0].get_xdata()) == gcal.n_turns
-
-
-# --------------------------------------------------------------------------
-# The simulated study: recovered vs TRUE constants (the issue's must-show numbers)
-# --------------------------------------------------------------------------
-
-STUDY_SEED = 20131210
-SUBSET = ("calib_trunk_acc", "calib_trunk_mag", "calib_left_shank_acc", "calib_right_thigh_acc",
-          "calib_left_shank_gyro_y", "calib_left_arm_gyro_x", "calib_trunk_gyro_z")
-
-
-def _sim():
-    return pytest.importorskip("gaitwatch_lib.simulate.manoeuvres",
-                               reason="the simulator's manoeuvres are not in this checkout yet")
-
-
-def _failures(rows, mag_vs_recording=False):
-    """Counted rows outside tolerance against the true value (bias without noise).
-
-    ``mag_vs_recording``: judge the magnetometer's centre against what its
-    recording can reveal (the true value plus its noise's mean over the
-    samples), because over a 30-s recording the simulated sensor's slow
-    (1/f) noise averages to about a count on some seeds, which no
-    calibration can tell from its offset; the strict error must then be
-    that noise's mean and no more than a count beyond it.
-    """
-    bad = []
-    for r in rows:
-        if not r.counted:
-            continue
-        err = r.error
-        if mag_vs_recording and "magnetometer centre" in r.quantity:
-            err = r.error_vs_recording
-        if not abs(err) <= r.tolerance:
-            bad.append(f"{r.quantity}: {err:+.3f} {r.unit} (tolerance {r.tolerance:g})")
-    return bad
-
-
-def test_simulated_study_recovers_true_constants():
-    _sim()
-    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
-
-    sim = _sim()
-    calib = [n for n, info in sim.MANOEUVRE_INFO.items() if info[0] == "calibration"]
-    rows = evaluate_simulated_calibration(STUDY_SEED, names=calib)  # the axis map: tests/test_axes.py
-    assert _failures(rows) == []
-    # 11 gyroscope axes x (k, b), 8 biaxial axes x (k, b), 2 x (3 centres + |v|), 1 informative row
-    assert len(rows) == 22 + 16 + 8 + 1
-
-
-def test_simulated_other_seed():
-    _sim()
-    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
-
-    rows = evaluate_simulated_calibration(7, names=SUBSET)
-    assert _failures(rows, mag_vs_recording=True) == []
-    # seed 7's magnetometer misses by its noise: the strict error (about 1.2 counts on x) is the noise's mean
-    bx = next(r for r in rows if r.quantity == "trunk magnetometer centre bx")
-    assert abs(bx.error) > 1.0 and abs(bx.error_vs_recording) < 0.5
-
-
-def test_simulated_twice_the_noise():
-    _sim()
-    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
-
-    rows = evaluate_simulated_calibration(STUDY_SEED, noise_scale=2.0, names=SUBSET)
-    # every tolerance as at the study's noise (gyro bias 2 counts: every rest between the turns is used)
-    assert _failures(rows) == []
-
-
-def test_seed_ranges_and_summary():
-    from gaitwatch_lib.calibration.sensors import RecoveryRow, format_seed_summary, parse_seeds
-
-    assert parse_seeds("1-3,7, 20131210") == [1, 2, 3, 7, 20131210]
-    with pytest.raises(ValueError, match="'5-2' is not a seed"):
-        parse_seeds("5-2")
-    with pytest.raises(ValueError, match=r"'-3' is not a seed \(>= 0\)"):
-        parse_seeds("-3")
-    with pytest.raises(ValueError, match="'x' is not a seed"):
-        parse_seeds("1,x")
-    rows = {1: [RecoveryRow("gyro bias", 10.5, 10.0, 0.5, 2.0, "counts"),
-                RecoveryRow("radius", 1.0, 1.0, 0.9, 0.5, "%", counted=False)],
-            2: [RecoveryRow("gyro bias", 7.0, 10.0, -3.0, 2.0, "counts"),
-                RecoveryRow("radius", 1.0, 1.0, 0.1, 0.5, "%", counted=False)]}
-    text = format_seed_summary(rows)
-    line = next(t for t in text.splitlines() if t.startswith("gyro bias"))
-    assert "-3.000" in line and " 2 " in line and "1/2" in line
-    assert "(informative)" in next(t for t in text.splitlines() if t.startswith("radius"))
-    assert "every counted row within tolerance: 1 of 2" in text and "seed 2: gyro bias" in text
-
-
-def test_evaluation_rejects_unknown_manoeuvres():
-    _sim()
-    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
-
-    with pytest.raises(ValueError, match="not manoeuvres"):
-        evaluate_simulated_calibration(1, names=["calib_nose_gyro_q"])
-
-
-def test_real_broad_accelerometer_sphere(real_data):
-    from gaitwatch_lib.calibration.sensors import evaluate_real_broad
-
-    path = real_data("broad/02_undisturbed_slow_rotation_B.hdf5")
-    rows, cal = evaluate_real_broad(path)
-    radius = rows[0]
-    assert radius.ok, radius  # within 0.5 % of 9.81 m/s^2
-    assert cal.n_positions >= 100
-    assert np.max(np.abs(cal.b)) < 0.05, cal.b  # the unit is calibrated already: offsets 0
-    # the hand turned the unit about a centre about 9 cm along its x axis
-    la = cal.fit.lever_arm_m
-    assert 0.06 < la[0] < 0.13 and np.all(np.abs(la[1:]) < 0.02), la
-    # without the rigid-body term the centripetal acceleration pulls the centre towards -x
-    _, plain = evaluate_real_broad(path, lever_arm=False)
-    assert plain.b[0] < -0.05 and np.abs(plain.b[0]) > 2 * np.abs(cal.b[0])
-
-
-def test_real_broad_sensitivity_grid(real_data):
-    from gaitwatch_lib.calibration.sensors import broad_sensitivity, format_sensitivity
-
-    rows = broad_sensitivity(real_data("broad/02_undisturbed_slow_rotation_B.hdf5"), tolerances_ms2=(1.13, 9.0),
-                             durations_s=(0.035,))
-    assert [(r["tolerance_ms2"], r["lever_arm"]) for r in rows] == [(1.13, False), (1.13, True), (9.0, False),
-                                                                    (9.0, True)]
-    plain, lever = rows[0], rows[1]
-    assert lever["max_abs_offset_ms2"] < 0.05 < plain["max_abs_offset_ms2"]
-    text = format_sensitivity(rows)
-    assert "with the lever arm" in text and text.count("\n") == len(rows) // 2 + 1

@@ -15,8 +15,9 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from gaitwatch_lib.calibration import plots as cp
 from gaitwatch_lib.calibration import study as cs
-from gaitwatch_lib.calibration.axes import IdentificationTrial, identification_positions, identify_axes
-from gaitwatch_lib.calibration.sensors import RecoveryRow, calibrate_gyro
+from gaitwatch_lib.calibration.axes import identification_positions, identify_axes
+from gaitwatch_lib.benchmarks.calibration import RecoveryRow
+from gaitwatch_lib.calibration.gyro import calibrate_gyro
 from gaitwatch_lib.device.profile import default_profile, parse_profile, profile_to_toml
 from gaitwatch_lib.paths import default_study_manifest
 from gaitwatch_lib.study_manifest import load_study
@@ -216,9 +217,7 @@ def test_channel_map_toml_is_the_profiles_map():
     assert parse_profile(full).channels == prof.channels
 
 
-def test_simulated_recovery_table_uses_the_studys_seed(study, monkeypatch):
-    from gaitwatch_lib.calibration import sensors as calibration
-
+def test_simulated_recovery_table_uses_the_studys_seed(study):
     seen = {}
 
     def fake(seed, noise_scale=1.0):
@@ -226,9 +225,8 @@ def test_simulated_recovery_table_uses_the_studys_seed(study, monkeypatch):
         return [RecoveryRow("trunk gyro z bias b", 3.0, 2.0, 1.0, 2.0, "counts"),
                 RecoveryRow("trunk gyro z scale k", 16.0, 15.0, 6.7, 0.5, "%")]
 
-    monkeypatch.setattr(calibration, "evaluate_simulated_calibration", fake)
-    tab = cs.simulated_recovery_table(study)
+    tab = cs.simulated_recovery_table(study, fake)
     assert seen == {"seed": study.simulation.seed, "noise": study.simulation.noise_scale}
     assert list(tab["ok"]) == [True, False] and len(tab) == 2
     assert {"quantity", "recovered", "true", "error", "tolerance", "unit", "note"} <= set(tab.columns)
-    assert cs.simulated_recovery_table(replace(study, simulation=None)) is None
+    assert cs.simulated_recovery_table(replace(study, simulation=None), fake) is None

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib.calibration.quasi_static import (QuasiStaticPositions, detect_quasi_static, mode_1d,
-    positions_from_ranges)
+    noise_sigma, positions_from_ranges, still_core)
 
 
 def _steps(levels, hold=500, ramp=40, noise=3.0, seed=0):
@@ -105,8 +105,6 @@ def test_bad_arguments_named():
 
 
 def test_still_core_trims_the_slow_start_and_end_of_the_moves():
-    from gaitwatch_lib.calibration.quasi_static import noise_sigma, still_core
-
     # slow ramps (200 samples over 60 counts): the lab's 30-count tolerance takes in half of each
     levels = [[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     x, truth = _steps(levels, hold=400, ramp=200, noise=1.0, seed=3)

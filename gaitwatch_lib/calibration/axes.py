@@ -30,10 +30,10 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from gaitwatch_lib.calibration.common import AUTO_CAP_G, resolve_tolerance
+from gaitwatch_lib.calibration.quasi_static import detect_quasi_static, positions_from_ranges
 from gaitwatch_lib.device.profile import ChannelSpec, DeviceProfile, default_profile
 from gaitwatch_lib.errors import CalibrationError
-from gaitwatch_lib.calibration.sensors import AUTO_CAP_G, resolve_tolerance
-from gaitwatch_lib.calibration.quasi_static import detect_quasi_static, positions_from_ranges
 from gaitwatch_lib.io.recording import GaitWatchRecording, MAG_CHANNEL, demultiplex_magnetometer
 
 #: The de-multiplexed series of channel 23, by offset (reference facts section 2).
@@ -170,7 +170,7 @@ def accelerometer_candidates(reference=None) -> tuple[list[int], list[float]]:
     channels : list of int
         Every accelerometer channel of the profile, ascending.
     caps_counts : list of float
-        :data:`~gaitwatch_lib.calibration.sensors.AUTO_CAP_G` in counts by the
+        :data:`~gaitwatch_lib.calibration.common.AUTO_CAP_G` in counts by the
         profile's scale (600 counts when it has no calibration for the axis).
     """
     ref = reference or default_profile()
@@ -267,7 +267,7 @@ def identify_accelerometer_axis(rec: GaitWatchRecording, candidates: Sequence[in
         unit's Z then X).
     tolerance_counts : float or "auto", default "auto"
         Quasi-static detector tolerance, counts; ``"auto"`` per channel from
-        its noise (:func:`~gaitwatch_lib.calibration.sensors.resolve_tolerance`).
+        its noise (:func:`~gaitwatch_lib.calibration.common.resolve_tolerance`).
     min_duration_s : float, default 1.0
         Shortest static position, seconds.
     cap_counts : float or array_like, optional

@@ -1,7 +1,8 @@
 """Figures of axis identification and calibration (manual figures 2.4-2.9 and 3.1-3.10).
 
 Each function takes the results of :mod:`gaitwatch_lib.calibration.axes` or
-:mod:`gaitwatch_lib.calibration.sensors` (and the raw signal they came from) and
+of the calibrations (:mod:`~gaitwatch_lib.calibration.gyro`,
+:mod:`~gaitwatch_lib.calibration.trunk`; and the raw signal they came from) and
 returns a :class:`matplotlib.figure.Figure` showing what the automatic step
 found; none calls ``plt.show()``. Style: :mod:`gaitwatch_lib.figures`.
 Time in seconds, raw signals in counts, calibrated ones in g or Gauss
@@ -27,10 +28,12 @@ from __future__ import annotations
 import numpy as np
 
 from gaitwatch_lib.calibration.axes import identification_positions
-from gaitwatch_lib.calibration.sensors import EllipsoidCalibration, GyroCalibration, resolve_tolerance
+from gaitwatch_lib.calibration.common import resolve_tolerance
+from gaitwatch_lib.calibration.gyro import GyroCalibration
+from gaitwatch_lib.calibration.quasi_static import QuasiStaticPositions, detect_quasi_static
+from gaitwatch_lib.calibration.trunk import EllipsoidCalibration
 from gaitwatch_lib.device.profile import apply_ellipsoid, default_profile
 from gaitwatch_lib.figures import new_figure
-from gaitwatch_lib.calibration.quasi_static import QuasiStaticPositions, detect_quasi_static
 from gaitwatch_lib.io.recording import MAG_CHANNEL, GaitWatchRecording, demultiplex_magnetometer
 
 _SHADE = dict(color="#2ca02c", alpha=0.15, lw=0)

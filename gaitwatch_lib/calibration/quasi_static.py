@@ -12,7 +12,9 @@ one by more than ``min_separation`` on some axis. The lab used
 The lab's defect is not in the detector but in its use: the ellipsoid fit
 was then fed the whole raw signal, transitions and all. Here the detector
 returns the positions it found (:class:`QuasiStaticPositions`) and the
-calibration functions (:mod:`gaitwatch_lib.calibration.sensors`) fit those.
+calibration functions (:mod:`~gaitwatch_lib.calibration.gyro`,
+:mod:`~gaitwatch_lib.calibration.two_position`, :mod:`~gaitwatch_lib.calibration.trunk`)
+fit those.
 
 One addition, optional (``core_tolerance``): every interval can be trimmed
 to its still core (:func:`still_core`), because the lab's tolerance (30

@@ -2,10 +2,12 @@
 
 A study's manifest lists its manoeuvre recordings (``[[recordings]]``, with
 ``chapter = "axes"`` or ``"calibration"``, the unit, sensor and axis). Here
-they are all processed with :mod:`gaitwatch_lib.calibration.axes` and
-:mod:`gaitwatch_lib.calibration.sensors`, automatically, and the results are laid out
-beside the manual's tables 3.1 and 3.2 (and, for a simulated study, the
-device's true constants, which the processing itself never reads).
+they are all processed with :mod:`gaitwatch_lib.calibration.axes` and the
+calibrations (:mod:`~gaitwatch_lib.calibration.gyro`,
+:mod:`~gaitwatch_lib.calibration.two_position`,
+:mod:`~gaitwatch_lib.calibration.trunk`), automatically, and the results are
+laid out beside the manual's tables 3.1 and 3.2 (and, for a simulated study,
+the device's true constants, which the processing itself never reads).
 """
 
 from __future__ import annotations
@@ -14,9 +16,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gaitwatch_lib.calibration.axes import IdentificationTrial, identify_axes
-from gaitwatch_lib.calibration.sensors import (calibrate_biaxial_unit, calibrate_gyro_recording,
-    calibrate_magnetometer_recording, calibrate_trunk_acc_recording, profile_with_calibrations, recording_date)
-from gaitwatch_lib.device.profile import load_profile
+from gaitwatch_lib.calibration.gyro import calibrate_gyro_recording
+from gaitwatch_lib.calibration.profile_update import profile_with_calibrations, recording_date
+from gaitwatch_lib.calibration.trunk import calibrate_magnetometer_recording, calibrate_trunk_acc_recording
+from gaitwatch_lib.calibration.two_position import calibrate_biaxial_unit
+from gaitwatch_lib.device.profile import _fmt, load_profile, profile_to_toml
 from gaitwatch_lib.io.recording import read_recording
 
 
@@ -58,8 +62,6 @@ def channel_map_toml(profile) -> str:
     >>> print(channel_map_toml(default_profile()).splitlines()[1])
       { channel = 1, unit = "right_shank", sensor = "gyro", axis = "y", sense = -1 },
     """
-    from gaitwatch_lib.device.profile import _fmt, profile_to_toml
-
     text = profile_to_toml(profile)
     demux = text[text.index("[magnetometer_demux]"):text.index("\n[calibration.")]
     lines = ["channels = ["]
@@ -89,8 +91,6 @@ def constants_toml(profile) -> str:
     >>> print(constants_toml(default_profile()).splitlines()[0])
     [calibration.acc.left_shank]
     """
-    from gaitwatch_lib.device.profile import profile_to_toml
-
     text = profile_to_toml(profile)
     return text[text.index("\n[calibration.") + 1:]
 
@@ -178,7 +178,7 @@ def gyro_table(sc: StudyCalibration, truth=None):
         ``b true (counts)`` and ``b error (counts)`` (``b - b_true``). The
         true ``b`` is the device's constant: the simulated sensor's turn-on
         bias of the day is not in it, so ``b error`` is a few counts even for
-        a perfect estimate (:func:`~gaitwatch_lib.calibration.sensors.evaluate_simulated_calibration`
+        a perfect estimate (:func:`~gaitwatch_lib.benchmarks.calibration.evaluate_simulated_calibration`
         compares with the day's bias).
 
     Returns
@@ -254,7 +254,7 @@ def ellipsoid_summary(sc: StudyCalibration, truth=None):
     -------
     pandas.DataFrame
         Indexed by (sensor, axis); ``b SE (counts)`` is the fit's standard
-        error of ``b`` (:attr:`~gaitwatch_lib.calibration.sensors.EllipsoidFit.b_se`).
+        error of ``b`` (:attr:`~gaitwatch_lib.calibration.ellipsoid_fit.EllipsoidFit.b_se`).
     """
     import pandas as pd
 
@@ -277,23 +277,29 @@ def ellipsoid_summary(sc: StudyCalibration, truth=None):
     return pd.DataFrame(rows).set_index(["sensor", "axis"])
 
 
-def simulated_recovery_table(study):
-    """The issue's verdict for a simulated study: every recovered constant against the simulation's truth.
+def simulated_recovery_table(study, evaluate):
+    """Every recovered constant of a simulated study against the simulation's truth, as a table.
 
-    Runs :func:`~gaitwatch_lib.calibration.sensors.evaluate_simulated_calibration`
-    with the study's seed and noise scale (its ``[simulation]`` table, as
-    ``python -m gaitwatch_lib.calibration.sensors`` does); it re-simulates the
-    manoeuvres and takes about 6 s.
+    Calls ``evaluate`` with the study's seed and noise scale (its
+    ``[simulation]`` table), as ``gaitwatch bench calibration`` does with
+    :func:`~gaitwatch_lib.benchmarks.calibration.evaluate_simulated_calibration`
+    (which re-simulates the manoeuvres and takes about 6 s). The evaluation
+    is passed in: it needs the simulator, which the calibration stage never
+    imports.
 
     Parameters
     ----------
     study : Study
         A loaded study manifest (:func:`~gaitwatch_lib.study_manifest.load_study`).
+    evaluate : callable
+        ``evaluate(seed: int, noise_scale: float) -> list of RecoveryRow``, e.g.
+        :func:`~gaitwatch_lib.benchmarks.calibration.evaluate_simulated_calibration`;
+        not called for a real study.
 
     Returns
     -------
     pandas.DataFrame or None
-        One row per :class:`~gaitwatch_lib.calibration.sensors.RecoveryRow`
+        One row per :class:`~gaitwatch_lib.benchmarks.calibration.RecoveryRow`
         (columns quantity, recovered, true, error, tolerance, unit, ok,
         counted, standard_error, error_vs_recording, note); None for a real
         study, which has no truth.
@@ -306,11 +312,9 @@ def simulated_recovery_table(study):
     """
     import pandas as pd
 
-    from gaitwatch_lib.calibration.sensors import evaluate_simulated_calibration
-
     if study.simulation is None:
         return None
-    rows = evaluate_simulated_calibration(int(study.simulation.seed), float(study.simulation.noise_scale))
+    rows = evaluate(int(study.simulation.seed), float(study.simulation.noise_scale))
     return pd.DataFrame([{"quantity": r.quantity, "recovered": r.recovered, "true": r.true, "error": r.error,
                           "tolerance": r.tolerance, "unit": r.unit, "ok": r.ok, "counted": r.counted,
                           "standard_error": r.standard_error, "error_vs_recording": r.error_vs_recording,

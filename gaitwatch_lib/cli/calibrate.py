@@ -9,7 +9,7 @@ Usage::
     gaitwatch calibrate ellipsoid FILE --channels 22,21,20 --gyro-channels 19,18,17   (turned by hand)
 
 Every command finds the static periods, positions or turns itself
-(:mod:`gaitwatch_lib.calibration.sensors`); sample ranges override that for odd
+(:mod:`gaitwatch_lib.calibration`); sample ranges override that for odd
 recordings (``--static 0:1000``, ``--turns 1200:1500,2100:2400``,
 ``--positions 0:600,900:1500``). ``--profile OUT.toml`` also writes the
 result into a device profile dated with the recording's date (or
@@ -38,9 +38,12 @@ import sys
 
 import numpy as np
 
-from gaitwatch_lib.calibration.sensors import (CORE_N_SIGMA, calibrate_gyro, calibrate_magnetometer,
-    calibrate_trunk_accelerometer, calibrate_two_position, check_channel_kind, profile_with_calibrations,
-    recording_date, saturated_counts, write_dated_profile)
+from gaitwatch_lib.calibration.common import check_channel_kind, saturated_counts
+from gaitwatch_lib.calibration.gyro import calibrate_gyro
+from gaitwatch_lib.calibration.profile_update import profile_with_calibrations, recording_date, write_dated_profile
+from gaitwatch_lib.calibration.trunk import CORE_N_SIGMA, calibrate_magnetometer, calibrate_trunk_accelerometer
+from gaitwatch_lib.calibration.two_position import calibrate_two_position
+from gaitwatch_lib.cli._help import plain
 from gaitwatch_lib.device.profile import apply_gyro, default_profile, load_profile
 from gaitwatch_lib.errors import GaitWatchError
 from gaitwatch_lib.io.recording import MAG_CHANNEL, demultiplex_magnetometer, read_recording
@@ -85,7 +88,7 @@ def _channels(text: str, option: str = "--channels"):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gaitwatch calibrate", description=__doc__,
+    p = argparse.ArgumentParser(prog="gaitwatch calibrate", description=plain(__doc__).replace("::\n", ":\n"),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="kind", metavar="KIND", required=True)
     common = argparse.ArgumentParser(add_help=False)
