@@ -22,6 +22,7 @@ ValueError: window_s must be a finite positive number, got -1.0
 from __future__ import annotations
 
 import math
+import reprlib
 
 import numpy as np
 
@@ -107,3 +108,15 @@ def bool_mask(name: str, x, shape: tuple) -> np.ndarray:
     if m.shape != tuple(shape):
         raise ValueError(f"{name} must have shape {tuple(shape)}, got {m.shape}")
     return m
+
+
+def instance(name: str, value, cls: type):
+    """``value`` itself if it is a ``cls`` (e.g. a parameter dataclass); ValueError otherwise.
+
+    ValueError, not TypeError, like every check here, so that a caller
+    catches one exception type; the message names the argument, the class
+    wanted and the type and value received.
+    """
+    if not isinstance(value, cls):
+        raise ValueError(f"{name} must be a {cls.__name__}, got {type(value).__name__} {reprlib.repr(value)}")
+    return value
