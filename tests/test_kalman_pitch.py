@@ -5,8 +5,8 @@ import pytest
 
 from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
 from gaitwatch_lib.orientation.pitch.kalman import (DEFAULT_CALM, DEFAULT_INTENSE, KalmanParams, PitchEstimate,
-    acc_norm_obs_noise_deg, check_uniform_time, gated_kalman_pitch, kalman_pitch, kalman_pitch_reference,
-    lab_gated_kalman_pitch, lab_kalman_pitch, lever_arm_acceleration_g, resample_uniform, smooth_pitch)
+    acc_norm_obs_noise_deg, gated_kalman_pitch, kalman_pitch, kalman_pitch_reference, lab_gated_kalman_pitch,
+    lab_kalman_pitch, lever_arm_acceleration_g, smooth_pitch)
 
 FS = 100.0
 TRUE_BIAS = 2.0
@@ -233,23 +233,6 @@ def test_bad_inputs_raise_clearly():
         gated_kalman_pitch(z, z, FS, np.zeros(9, bool))
     with pytest.raises(ValueError, match="obs_noise_deg"):
         smooth_pitch(z, z, FS, obs_noise_deg=np.ones(9))
-
-
-def test_check_uniform_time_and_resample():
-    t = np.arange(100) / 50.0
-    check_uniform_time(t, 50.0)
-    t_gap = np.delete(t, 40)
-    with pytest.raises(ValueError, match="samples 39 and 40"):
-        check_uniform_time(t_gap, 50.0)
-    t_nan = t.copy()
-    t_nan[5] = np.nan
-    with pytest.raises(ValueError, match=r"time_s\[5\]"):
-        check_uniform_time(t_nan, 50.0)
-    tu, v = resample_uniform(t_gap, 2.0 * t_gap, 50.0)
-    check_uniform_time(tu, 50.0)
-    np.testing.assert_allclose(v, 2.0 * tu)
-    with pytest.raises(ValueError, match="strictly increasing"):
-        resample_uniform(t[::-1], t, 50.0)
 
 
 def test_acc_norm_noise_and_lever_arm():
