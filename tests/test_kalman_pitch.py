@@ -1,16 +1,32 @@
-"""2-state pitch Kalman filter (manual eq. 4.19-4.36), gated, smoothed, lab's version."""
+"""2-state pitch Kalman filter (manual eq. 4.19-4.36): fast and reference, gated, smoothed; the lab's version.
+
+The behaviour tests of the plain filter run over both implementations, the
+numba one (:func:`kalman_pitch`) and the readable loop
+(:func:`kalman_pitch_reference`); the gated filter and the smoother exist only
+in the fast one (the textbook RTS below is their reference).
+"""
+
+import json
 
 import numpy as np
 import pytest
 
+from gaitwatch_lib.benchmarks import speed
+from gaitwatch_lib.benchmarks.speed import python_loop_kf
+from gaitwatch_lib.datasets.wagyromag import intensity_mask, load_wagyromag_trials
+from gaitwatch_lib.orientation.pitch import kalman as kp
 from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
 from gaitwatch_lib.orientation.pitch.kalman import (DEFAULT_CALM, DEFAULT_INTENSE, KalmanParams, PitchEstimate,
-    acc_norm_obs_noise_deg, gated_kalman_pitch, kalman_pitch, kalman_pitch_reference, lab_gated_kalman_pitch,
-    lab_kalman_pitch, lever_arm_acceleration_g, smooth_pitch)
+    acc_norm_obs_noise_deg, gated_kalman_pitch, kalman_pitch, smooth_pitch)
+from gaitwatch_lib.orientation.pitch.kalman_reference import kalman_pitch_reference
+from gaitwatch_lib.orientation.pitch.lab import (LAB_GATED_CALM, LAB_GATED_INTENSE, LAB_LEG_KF, LabKalmanParams,
+    lab_gated_kalman_pitch, lab_kalman_pitch)
 
 FS = 100.0
 TRUE_BIAS = 2.0
 PARAMS = KalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.05, acc_noise_deg=3.0)
+#: The plain filter's two implementations: every behaviour test of it runs over both.
+FILTERS = pytest.mark.parametrize("kf", [kalman_pitch, kalman_pitch_reference], ids=["fast", "reference"])
 
 
 def synthetic(n=6000, seed=7):
@@ -43,20 +59,38 @@ def test_fast_equals_reference():
 
 
 def test_fast_equals_reference_on_wagyromag_trial(real_data):
-    from gaitwatch_lib.datasets.wagyromag import (calibrate_wagyromag, load_wagyromag_calibration,
-        read_wagyromag_csv)
-
-    d = real_data("wagyromag")
-    tr = calibrate_wagyromag(read_wagyromag_csv(d / "pitch_fast_slow_01.CSV"), load_wagyromag_calibration(d))
+    (tr,) = load_wagyromag_trials(real_data("wagyromag"), "pitch_fast_slow_01.CSV")
     p = KalmanParams(3.7, 0.5, 8.0)
     a = kalman_pitch(tr.pitch_rate_dps, tr.acc_pitch_deg, tr.fs_hz, p).pitch_deg
     b = kalman_pitch_reference(tr.pitch_rate_dps, tr.acc_pitch_deg, tr.fs_hz, p).pitch_deg
     assert np.max(np.abs(a - b)) < 1e-6
 
 
-def test_beats_accelerometer_and_gyro_integration():
+#: Largest |fast - reference| over the 8 Wagyromag trials, 2 parameter sets, with and without the
+#: FSD mask as obs_valid (measured: angle 1.6e-13 deg, innovation 1.6e-13 deg, bias 1.6e-14 deg/s,
+#: angle variance 2.7e-14 deg^2, gain 2.4e-16): the tolerances leave a margin of about 60x for
+#: other CPUs (fused multiply-add or not).
+WAGYROMAG_TOLERANCE = {"pitch_deg": 1e-11, "innovation_deg": 1e-11, "bias_dps": 1e-12,
+                       "variance_deg2": 1e-12, "gain": 1e-14}
+
+
+@pytest.mark.parametrize("params", [KalmanParams(3.7, 0.5, 8.0), KalmanParams()], ids=["tuned", "default"])
+@pytest.mark.parametrize("gated_obs", [False, True], ids=["all-obs", "calm-obs-only"])
+def test_fast_equals_reference_on_every_wagyromag_trial(real_data, params, gated_obs):
+    for tr in load_wagyromag_trials(real_data("wagyromag")):
+        valid = ~intensity_mask(tr) if gated_obs else None
+        a = kalman_pitch(tr.pitch_rate_dps, tr.acc_pitch_deg, tr.fs_hz, params, obs_valid=valid)
+        b = kalman_pitch_reference(tr.pitch_rate_dps, tr.acc_pitch_deg, tr.fs_hz, params, obs_valid=valid)
+        np.testing.assert_array_equal(np.isnan(a.innovation_deg), np.isnan(b.innovation_deg))
+        for field, tol in WAGYROMAG_TOLERANCE.items():
+            np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=0, atol=tol,
+                                       err_msg=f"trial {tr.name}, {field}")
+
+
+@FILTERS
+def test_beats_accelerometer_and_gyro_integration(kf):
     truth, gyro, acc = synthetic()
-    est = kalman_pitch(gyro, acc, FS, PARAMS)
+    est = kf(gyro, acc, FS, PARAMS)
     s = slice(1000, None)
     e_kf = rms(est.pitch_deg[s] - truth[s])
     e_acc = rms(acc[s] - truth[s])
@@ -65,16 +99,18 @@ def test_beats_accelerometer_and_gyro_integration():
     assert e_kf < 0.1 * e_gyro
 
 
-def test_bias_is_estimated():
+@FILTERS
+def test_bias_is_estimated(kf):
     truth, gyro, acc = synthetic()
-    est = kalman_pitch(gyro, acc, FS, PARAMS)
+    est = kf(gyro, acc, FS, PARAMS)
     assert abs(np.mean(est.bias_dps[3000:]) - TRUE_BIAS) < 0.3
     assert abs(est.bias_dps[10]) < 1.0  # starts at initial_bias_dps = 0
 
 
-def test_smoother_better_than_filter():
+@FILTERS
+def test_smoother_better_than_filter(kf):
     truth, gyro, acc = synthetic()
-    f = kalman_pitch(gyro, acc, FS, PARAMS)
+    f = kf(gyro, acc, FS, PARAMS)
     s = smooth_pitch(gyro, acc, FS, PARAMS)
     assert rms(s.pitch_deg - truth) < 0.8 * rms(f.pitch_deg - truth)
     assert np.all(s.variance_deg2 <= f.variance_deg2 + 1e-12)
@@ -93,36 +129,45 @@ def test_smoother_with_per_sample_noise_skips_infinite():
     assert np.all(s.gain[500:600] == 0)
 
 
-def test_zero_input_zero_angle():
-    est = kalman_pitch(np.zeros(500), np.zeros(500), FS, PARAMS)
+@FILTERS
+def test_zero_input_zero_angle(kf):
+    est = kf(np.zeros(500), np.zeros(500), FS, PARAMS)
     np.testing.assert_array_equal(est.pitch_deg, 0.0)
     np.testing.assert_array_equal(est.bias_dps, 0.0)
 
 
-def test_constant_rotation_is_ramp():
+@FILTERS
+def test_constant_rotation_is_ramp(kf):
     n = 1000
     ramp = 45.0 * np.arange(n) / FS
-    est = kalman_pitch(np.full(n, 45.0), ramp, FS, PARAMS)
+    est = kf(np.full(n, 45.0), ramp, FS, PARAMS)
     np.testing.assert_allclose(est.pitch_deg, ramp, atol=1e-9)
+
+
+def test_smoother_constant_rotation_is_ramp():
+    n = 1000
+    ramp = 45.0 * np.arange(n) / FS
     sm = smooth_pitch(np.full(n, 45.0), ramp, FS, PARAMS)
     np.testing.assert_allclose(sm.pitch_deg, ramp, atol=1e-9)
 
 
 def test_output_shapes():
     truth, gyro, acc = synthetic(321)
-    for est in (kalman_pitch(gyro, acc, FS), smooth_pitch(gyro, acc, FS),
+    for est in (kalman_pitch(gyro, acc, FS), kalman_pitch_reference(gyro, acc, FS), smooth_pitch(gyro, acc, FS),
                 gated_kalman_pitch(gyro, acc, FS, np.zeros(321, bool)),
-                lab_kalman_pitch(gyro, acc, FS, 1000, 0.001)):
+                lab_kalman_pitch(gyro, acc, FS, LabKalmanParams(1000, 0.001)),
+                lab_gated_kalman_pitch(gyro, acc, FS, np.zeros(321, bool))):
         assert isinstance(est, PitchEstimate)
         assert est.pitch_deg.shape == est.bias_dps.shape == est.innovation_deg.shape == (321,)
         assert est.variance_deg2.shape == (321,) and est.gain.shape == (321, 2)
 
 
-def test_nan_dropouts_predict_only():
+@FILTERS
+def test_nan_dropouts_predict_only(kf):
     truth, gyro, acc = synthetic(3000)
     acc[1000:1100] = np.nan
     gyro[2000:2005] = np.nan
-    est = kalman_pitch(gyro, acc, FS, PARAMS)
+    est = kf(gyro, acc, FS, PARAMS)
     assert np.all(np.isfinite(est.pitch_deg))
     assert np.all(est.gain[1000:1100] == 0) and np.all(np.isnan(est.innovation_deg[1000:1100]))
     # variance grows while predicting only
@@ -130,12 +175,13 @@ def test_nan_dropouts_predict_only():
     assert rms(est.pitch_deg[1000:1100] - truth[1000:1100]) < 3.0
 
 
-def test_obs_valid_mask_ignores_saturated_samples():
+@FILTERS
+def test_obs_valid_mask_ignores_saturated_samples(kf):
     truth, gyro, acc = synthetic(3000)
     acc[1500:1600] = 90.0  # saturated
     valid = np.ones(3000, bool)
     valid[1500:1600] = False
-    est = kalman_pitch(gyro, acc, FS, PARAMS, obs_valid=valid)
+    est = kf(gyro, acc, FS, PARAMS, obs_valid=valid)
     assert rms(est.pitch_deg[1500:1600] - truth[1500:1600]) < 3.0
 
 
@@ -157,25 +203,27 @@ def test_gated_switches_parameters():
     np.testing.assert_allclose(c.pitch_deg, d.pitch_deg, atol=1e-12)
 
 
-def test_gated_rejects_disturbance():
+@FILTERS
+def test_gated_rejects_disturbance(kf):
     truth, gyro, acc = synthetic(3000)
     acc[1000:1300] += 40.0 * np.sin(np.arange(300) / 3.0)
     hot = np.zeros(3000, bool)
     hot[1000:1300] = True
-    e_plain = rms(kalman_pitch(gyro, acc, FS, DEFAULT_CALM).pitch_deg[1000:1300] - truth[1000:1300])
+    e_plain = rms(kf(gyro, acc, FS, DEFAULT_CALM).pitch_deg[1000:1300] - truth[1000:1300])
     e_gated = rms(gated_kalman_pitch(gyro, acc, FS, hot).pitch_deg[1000:1300] - truth[1000:1300])
     assert e_gated < 0.5 * e_plain
 
 
-def test_lab_filter_is_physical_filter_with_lab_q_r():
+@FILTERS
+def test_lab_filter_is_physical_filter_with_lab_q_r(kf):
     truth, gyro, acc = synthetic(2000)
     alpha, beta = 10.0, 1e-3
-    lab = lab_kalman_pitch(gyro, acc, FS, alpha, beta)
+    lab = lab_kalman_pitch(gyro, acc, FS, LabKalmanParams(alpha, beta))
     vg, va = np.var(gyro), np.var(acc)
     dt = 1.0 / FS
     p = KalmanParams(gyro_noise_dps=np.sqrt(beta * vg) / dt, bias_walk_dps_per_s=np.sqrt(beta * va) / dt,
                      acc_noise_deg=np.sqrt(alpha * va))
-    ref = kalman_pitch_reference(gyro, acc, FS, p, initial_pitch_sd_deg=1.0, initial_bias_sd_dps=1.0)
+    ref = kf(gyro, acc, FS, p, initial_pitch_sd_deg=1.0, initial_bias_sd_dps=1.0)
     np.testing.assert_allclose(lab.pitch_deg, ref.pitch_deg, atol=1e-6)
     # every sample estimated (the lab's loop skipped the last one)
     assert np.isfinite(lab.pitch_deg[-1]) and lab.gain[-1, 0] > 0
@@ -183,9 +231,9 @@ def test_lab_filter_is_physical_filter_with_lab_q_r():
 
 def test_lab_filter_only_ratio_matters():
     truth, gyro, acc = synthetic(2000)
-    a = lab_kalman_pitch(gyro, acc, FS, 1.0, 0.01)
-    b = lab_kalman_pitch(gyro, acc, FS, 100.0, 1.0)
-    c = lab_kalman_pitch(gyro, acc, FS, 100.0, 0.01)
+    a = lab_kalman_pitch(gyro, acc, FS, LabKalmanParams(1.0, 0.01))
+    b = lab_kalman_pitch(gyro, acc, FS, LabKalmanParams(100.0, 1.0))
+    c = lab_kalman_pitch(gyro, acc, FS, LabKalmanParams(100.0, 0.01))
     # same ratio: the same steady-state gain, identical up to the P0 = I start transient
     np.testing.assert_allclose(a.gain[-1], b.gain[-1], rtol=1e-6)
     assert rms(a.pitch_deg[1000:] - b.pitch_deg[1000:]) < 1e-3
@@ -198,10 +246,47 @@ def test_lab_gated_defaults_run_and_switch():
     hot[1000:] = True
     est = lab_gated_kalman_pitch(gyro, acc, FS, hot)
     assert est.gain[1500:, 0].mean() < est.gain[500:1000, 0].mean()
-    with pytest.raises(ValueError, match="alpha"):
-        lab_kalman_pitch(gyro, acc, FS, -1.0, 0.001)
-    with pytest.raises(ValueError, match="beta"):
-        lab_kalman_pitch(gyro, acc, FS, 1.0, np.nan)
+    # the defaults are the lab's gating sets, given explicitly the same filter
+    same = lab_gated_kalman_pitch(gyro, acc, FS, hot, LabKalmanParams(100.0, 0.001),
+                                  LabKalmanParams(10000.0, 1e-5))
+    np.testing.assert_array_equal(est.pitch_deg, same.pitch_deg)
+    with pytest.raises(ValueError, match=r"LabKalmanParams\.alpha must be a finite positive number, got -1\.0"):
+        lab_kalman_pitch(gyro, acc, FS, LabKalmanParams(-1.0, 0.001))
+    with pytest.raises(ValueError, match=r"LabKalmanParams\.beta must be a finite positive number, got nan"):
+        lab_kalman_pitch(gyro, acc, FS, LabKalmanParams(1.0, np.nan))
+
+
+@pytest.mark.parametrize("field", ["alpha", "beta"])
+@pytest.mark.parametrize("value", [0.0, -1.0, np.nan, np.inf, "x", None])
+def test_lab_params_validation_names_parameter(field, value):
+    good = {"alpha": 1000.0, "beta": 0.001}
+    with pytest.raises(ValueError, match=rf"LabKalmanParams\.{field} must be a finite positive number"):
+        LabKalmanParams(**{**good, field: value})
+
+
+def test_lab_params_are_frozen_floats_and_the_lab_constants():
+    p = LabKalmanParams(alpha=np.float32(1000), beta=1)
+    assert type(p.alpha) is float and type(p.beta) is float  # as the lab's filters always used them
+    assert p == LabKalmanParams(1000.0, 1.0)
+    with pytest.raises(AttributeError):
+        p.alpha = 1.0
+    assert (LAB_LEG_KF.alpha, LAB_LEG_KF.beta) == (1000.0, 0.001)
+    assert (LAB_GATED_CALM.alpha, LAB_GATED_CALM.beta) == (100.0, 0.001)
+    assert (LAB_GATED_INTENSE.alpha, LAB_GATED_INTENSE.beta) == (10000.0, 1e-5)
+    assert p.noise(4.0, 9.0) == (1.0 * 4.0, 1.0 * 9.0, 1000.0 * 9.0)
+
+
+def test_lab_filters_refuse_loose_alpha_beta():
+    truth, gyro, acc = synthetic(200)
+    hot = np.zeros(200, bool)
+    with pytest.raises(ValueError, match=r"params must be a LabKalmanParams, got float 1000\.0"):
+        lab_kalman_pitch(gyro, acc, FS, 1000.0)
+    with pytest.raises(ValueError, match=r"calm must be a LabKalmanParams, got tuple \(100\.0, 0\.001\)"):
+        lab_gated_kalman_pitch(gyro, acc, FS, hot, (100.0, 0.001))
+    with pytest.raises(ValueError, match=r"intense_params must be a LabKalmanParams, got KalmanParams"):
+        lab_gated_kalman_pitch(gyro, acc, FS, hot, LAB_GATED_CALM, KalmanParams())
+    with pytest.raises(ValueError, match=r"must vary .* got variances"):
+        lab_kalman_pitch(np.ones(200), acc, FS, LAB_LEG_KF)
 
 
 @pytest.mark.parametrize("field", ["gyro_noise_dps", "bias_walk_dps_per_s", "acc_noise_deg"])
@@ -211,40 +296,40 @@ def test_params_validation_names_parameter(field, value):
         KalmanParams(**{field: value})
 
 
-def test_bad_inputs_raise_clearly():
+@FILTERS
+def test_bad_inputs_raise_clearly(kf):
     z = np.zeros(10)
-    with pytest.raises(ValueError, match="same length"):
-        kalman_pitch(np.zeros(9), z, FS)
+    with pytest.raises(ValueError, match="lengths must match: gyro_dps has 9, acc_pitch_deg has 10 samples"):
+        kf(np.zeros(9), z, FS)
     with pytest.raises(ValueError, match="fs_hz"):
-        kalman_pitch(z, z, 0.0)
+        kf(z, z, 0.0)
+    with pytest.raises(ValueError, match="at least 2"):
+        kf(np.zeros(1), np.zeros(1), FS)
+    with pytest.raises(ValueError, match="one-dimensional"):
+        kf(np.zeros((10, 2)), z, FS)
+    with pytest.raises(ValueError, match="obs_valid"):
+        kf(z, z, FS, obs_valid=np.ones(10))
+    with pytest.raises(ValueError, match="initial_pitch_deg"):
+        kf(z, np.full(10, np.nan), FS)
+    with pytest.raises(ValueError, match="params"):
+        kf(z, z, FS, params=(1, 2, 3))
+
+
+def test_bad_inputs_of_gated_filter_and_smoother_raise_clearly():
+    z = np.zeros(10)
     with pytest.raises(ValueError, match="fs_hz"):
         smooth_pitch(z, z, -1.0)
-    with pytest.raises(ValueError, match="at least 2"):
-        kalman_pitch(np.zeros(1), np.zeros(1), FS)
-    with pytest.raises(ValueError, match="one-dimensional"):
-        kalman_pitch(np.zeros((10, 2)), z, FS)
-    with pytest.raises(ValueError, match="obs_valid"):
-        kalman_pitch(z, z, FS, obs_valid=np.ones(10))
-    with pytest.raises(ValueError, match="initial_pitch_deg"):
-        kalman_pitch(z, np.full(10, np.nan), FS)
-    with pytest.raises(ValueError, match="params"):
-        kalman_pitch(z, z, FS, params=(1, 2, 3))
     with pytest.raises(ValueError, match="intense"):
         gated_kalman_pitch(z, z, FS, np.zeros(9, bool))
     with pytest.raises(ValueError, match="obs_noise_deg"):
         smooth_pitch(z, z, FS, obs_noise_deg=np.ones(9))
+    with pytest.raises(ValueError, match=r"obs_noise_deg must be positive where finite, got -1\.0 at index 3"):
+        smooth_pitch(z, z, FS, obs_noise_deg=np.r_[np.ones(3), -1.0, np.full(6, np.inf)])
 
 
-def test_acc_norm_noise_and_lever_arm():
+def test_acc_norm_noise():
     sd = acc_norm_obs_noise_deg(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]), 2.0, 10.0)
     np.testing.assert_allclose(sd, [2.0, np.hypot(2.0, 10.0)])
-    # constant rotation: centripetal only, towards the axis
-    a = lever_arm_acceleration_g(np.full(200, 90.0), FS, (0.5, 0.0), 10.0, gravity_ms2=1.0)
-    np.testing.assert_allclose(a[100], [-0.5 * (np.pi / 2) ** 2, 0.0, 0.0], atol=1e-9)
-    with pytest.raises(ValueError, match="cutoff_hz"):
-        lever_arm_acceleration_g(np.zeros(20), FS, (0.0, 0.1), 60.0)
-    with pytest.raises(ValueError, match="lever_arm_m"):
-        lever_arm_acceleration_g(np.zeros(20), FS, (0.0,), 6.0)
 
 
 def _rts_textbook(gyro, acc, fs, qs, rs, x0, p0):
@@ -297,8 +382,6 @@ def test_smoother_equals_textbook_rts_with_gaps_and_gating():
 
 
 def test_python_loop_peer_is_the_same_filter():
-    from gaitwatch_lib.benchmarks.speed import python_loop_kf
-
     truth, gyro, acc = synthetic(500)
     qa, qb = PARAMS.q_diag(FS)
     loop = python_loop_kf(gyro, acc, FS, qa, qb, PARAMS.acc_noise_deg ** 2)
@@ -306,10 +389,6 @@ def test_python_loop_peer_is_the_same_filter():
 
 
 def test_speed_benchmark_runs_and_reports_ratios(capsys):
-    import json
-
-    from gaitwatch_lib.benchmarks import speed
-
     assert speed.main(["--samples", "3000", "--repeats", "1", "--only", "kf,rts-smoother"]) == 0
     lines = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
     names = {r["method"] for r in lines}
@@ -324,8 +403,6 @@ def test_smoother_equals_textbook_rts_through_steady_stretches():
     # state (covariance held, no covariance row stored) in every long stretch,
     # interrupted by switches, observation gaps and a NaN rate: the smoother's
     # bookkeeping of the stored rows must still give the textbook RTS
-    from gaitwatch_lib.orientation.pitch import kalman as kp
-
     fast = KalmanParams(gyro_noise_dps=50.0, bias_walk_dps_per_s=2000.0, acc_noise_deg=1.0)
     fast_hot = KalmanParams(gyro_noise_dps=30.0, bias_walk_dps_per_s=1000.0, acc_noise_deg=4.0)
     truth, gyro, acc = synthetic(3000, seed=11)

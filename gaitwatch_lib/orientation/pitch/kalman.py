@@ -1,4 +1,4 @@
-"""One-angle (pitch) Kalman filter of manual section 4.1.3, gated, smoothed, and the lab's version.
+"""One-angle (pitch) Kalman filter of manual section 4.1.3: plain, gated and smoothed.
 
 The state is ``x = [angle, gyro bias]`` (manual eq. 4.19), the transition
 ``Phi = [[1, -dt], [0, 1]]`` (eq. 4.29) with the measured rate as input
@@ -9,20 +9,22 @@ observed angle (for a leg segment, gyro Y and ``atan2(-a_x, a_z)``).
 
 Noise parameters are physical (:class:`KalmanParams`): the standard
 deviation of the rate noise, of the bias change and of the accelerometer
-angle. The lab's own parametrisation by ``(alpha, beta)`` is
-:func:`lab_kalman_pitch`.
+angle.
 
 Functions
 ---------
-- :func:`kalman_pitch`: forward filter (fast, numba), :func:`kalman_pitch_reference`
-  the same in readable pure Python;
+- :func:`kalman_pitch`: forward filter (fast: numba kernels, below);
 - :func:`gated_kalman_pitch`: parameters switched by an intensity mask;
 - :func:`smooth_pitch`: Rauch-Tung-Striebel smoother (offline), with an
-  optional per-sample observation noise (:func:`acc_norm_obs_noise_deg`);
-- :func:`lever_arm_acceleration_g`: the acceleration of a sensor turning
-  about a fixed axis, to remove it from the accelerometer before taking its
-  angle (the lab's 10-state EKF idea, on a fixed axis);
-- :func:`lab_kalman_pitch`, :func:`lab_gated_kalman_pitch`: the lab's filters.
+  optional per-sample observation noise (:func:`acc_norm_obs_noise_deg`).
+
+Elsewhere in this package: the same forward filter as a readable loop
+(:func:`gaitwatch_lib.orientation.pitch.kalman_reference.kalman_pitch_reference`),
+the lab's ``(alpha, beta)`` filters (:mod:`gaitwatch_lib.orientation.pitch.lab`)
+and the acceleration of a sensor on a rotating arm
+(:mod:`gaitwatch_lib.orientation.pitch.lever_arm`). Those modules share this
+module's input set-up (``_signals``, ``_initial_state``, ``_setup``) and
+kernel driver (``_run``).
 
 Handling of missing data (all filters)
 --------------------------------------
@@ -41,7 +43,8 @@ from dataclasses import dataclass, fields
 
 import numba
 import numpy as np
-import scipy.signal
+
+from gaitwatch_lib import _checks
 
 # ---------------------------------------------------------------------------
 # parameters and results
@@ -75,13 +78,7 @@ class KalmanParams:
 
     def __post_init__(self):
         for f in fields(self):
-            v = getattr(self, f.name)
-            try:
-                ok = math.isfinite(float(v)) and float(v) > 0
-            except (TypeError, ValueError):
-                ok = False
-            if not ok:
-                raise ValueError(f"KalmanParams.{f.name} must be a finite positive number, got {v!r}")
+            _checks.positive(f"KalmanParams.{f.name}", getattr(self, f.name))
 
     def q_diag(self, fs_hz: float) -> tuple[float, float]:
         """Process noise ``(Q[0, 0] in deg^2, Q[1, 1] in (deg/s)^2)`` at ``fs_hz``."""
@@ -119,39 +116,21 @@ class PitchEstimate:
 MIN_SAMPLES = 2
 
 # ---------------------------------------------------------------------------
-# input checks
+# input set-up (shared with kalman_reference and lab)
 # ---------------------------------------------------------------------------
 
 
-def _check_fs(fs_hz) -> float:
-    return _check_positive("fs_hz", fs_hz)
-
-
-def _check_signals(gyro_dps, acc_pitch_deg, obs_valid=None):
-    w = np.ascontiguousarray(gyro_dps, dtype=np.float64)
-    z = np.ascontiguousarray(acc_pitch_deg, dtype=np.float64)
-    if w.ndim != 1:
-        raise ValueError(f"gyro_dps must be one-dimensional (n,), got shape {w.shape}")
-    if z.ndim != 1:
-        raise ValueError(f"acc_pitch_deg must be one-dimensional (n,), got shape {z.shape}")
-    if w.shape[0] != z.shape[0]:
-        raise ValueError(f"gyro_dps and acc_pitch_deg must have the same length, "
-                         f"got {w.shape[0]} and {z.shape[0]}")
-    if w.shape[0] < MIN_SAMPLES:
-        raise ValueError(f"gyro_dps has {w.shape[0]} sample(s); the filter needs at least "
-                         f"{MIN_SAMPLES} (one to initialise, one to predict)")
-    if obs_valid is None:
-        valid = _NO_BOOL  # empty: every observation valid (no n-sized allocation)
-    else:
-        valid = np.ascontiguousarray(obs_valid)
-        if valid.dtype != np.bool_:
-            raise ValueError(f"obs_valid must be a boolean array, got dtype {valid.dtype}")
-        if valid.shape != w.shape:
-            raise ValueError(f"obs_valid must have shape {w.shape} like gyro_dps, got {valid.shape}")
+def _signals(gyro_dps, acc_pitch_deg, obs_valid=None):
+    """Checked rate, observation and validity mask (empty: every observation valid)."""
+    w = _checks.array_1d("gyro_dps", gyro_dps, MIN_SAMPLES)
+    z = _checks.array_1d("acc_pitch_deg", acc_pitch_deg)
+    _checks.same_length(gyro_dps=w, acc_pitch_deg=z)
+    valid = _NO_BOOL if obs_valid is None else _checks.bool_mask("obs_valid", obs_valid, w.shape)
     return w, z, valid
 
 
 def _initial_state(z, valid, initial_pitch_deg, initial_bias_dps):
+    """Initial angle (default the first finite, valid observation) and bias."""
     if initial_pitch_deg is None:
         i = _first_valid(z, valid)
         if i < 0:
@@ -159,41 +138,21 @@ def _initial_state(z, valid, initial_pitch_deg, initial_bias_dps):
                              "pass initial_pitch_deg")
         x0 = float(z[i])
     else:
-        x0 = float(initial_pitch_deg)
-        if not math.isfinite(x0):
-            raise ValueError(f"initial_pitch_deg must be finite, got {initial_pitch_deg!r}")
-    b0 = float(initial_bias_dps)
-    if not math.isfinite(b0):
-        raise ValueError(f"initial_bias_dps must be finite, got {initial_bias_dps!r}")
+        x0 = _checks.finite("initial_pitch_deg", initial_pitch_deg)
+    b0 = _checks.finite("initial_bias_dps", initial_bias_dps)
     return x0, b0
-
-
-def _check_positive(name, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
-    return v
-
-
-def _check_params(name, params) -> KalmanParams:
-    if not isinstance(params, KalmanParams):
-        raise ValueError(f"{name} must be a KalmanParams, got {type(params).__name__}")
-    return params
 
 
 def _setup(gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
            initial_pitch_sd_deg, initial_bias_sd_dps):
     """Checked inputs and initial state shared by the single-parameter-set filters."""
-    fs = _check_fs(fs_hz)
-    params = _check_params("params", params)
-    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
+    fs = _checks.sampling_rate(fs_hz)
+    params = _checks.instance("params", params, KalmanParams)
+    w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)
     x0, b0 = _initial_state(z, valid, initial_pitch_deg, initial_bias_dps)
-    sd0 = params.acc_noise_deg if initial_pitch_sd_deg is None else _check_positive(
+    sd0 = params.acc_noise_deg if initial_pitch_sd_deg is None else _checks.positive(
         "initial_pitch_sd_deg", initial_pitch_sd_deg)
-    sb0 = _check_positive("initial_bias_sd_dps", initial_bias_sd_dps)
+    sb0 = _checks.positive("initial_bias_sd_dps", initial_bias_sd_dps)
     return fs, params, w, z, valid, x0, b0, sd0, sb0
 
 
@@ -530,7 +489,8 @@ def kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanPa
     (\\sigma_b \\Delta t)^2)` and :math:`R = \\sigma_a^2` from ``params``.
     The first sample is the prior ``[initial_pitch_deg, initial_bias_dps]``
     updated with the first observation. Implemented with numba;
-    :func:`kalman_pitch_reference` is the same filter as a readable loop.
+    :func:`~gaitwatch_lib.orientation.pitch.kalman_reference.kalman_pitch_reference`
+    is the same filter as a readable loop.
     Steady state: once the prior covariance repeats (relative change below
     :data:`STEADY_RTOL`) with unchanged parameters, covariance and gain are
     held, so a long recording costs little more than its memory traffic;
@@ -551,69 +511,10 @@ def kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanPa
     return _run(w, z, valid, fs, x0, b0, sd0 ** 2, sb0 ** 2, [(qa, qb, params.acc_noise_deg ** 2)])
 
 
-def kalman_pitch_reference(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanParams(), *,
-                           initial_pitch_deg=None, initial_bias_dps=0.0, initial_pitch_sd_deg=None,
-                           initial_bias_sd_dps=1.0, obs_valid=None) -> PitchEstimate:
-    """Readable pure-Python version of :func:`kalman_pitch` (same arguments and result).
-
-    Slow (a Python loop with 2x2 numpy matrices, about 10^4 samples/s); it
-    exists to be read beside the manual and to test the fast version
-    against. See :func:`kalman_pitch` for the parameters and equations.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from gaitwatch_lib.orientation.pitch.kalman import kalman_pitch, kalman_pitch_reference
-    >>> w, z = np.sin(np.arange(50) / 5.0), np.cos(np.arange(50) / 7.0)
-    >>> a = kalman_pitch(w, z, 50.0).pitch_deg
-    >>> b = kalman_pitch_reference(w, z, 50.0).pitch_deg
-    >>> print(bool(np.max(np.abs(a - b)) < 1e-9))
-    True
-    """
-    fs, params, w, z, valid, x0, b0, sd0, sb0 = _setup(
-        gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
-        initial_pitch_sd_deg, initial_bias_sd_dps)
-    dt = 1.0 / fs
-    phi = np.array([[1.0, -dt], [0.0, 1.0]])            # eq. 4.29
-    h = np.array([[1.0, 0.0]])
-    q = np.diag(params.q_diag(fs))                       # eq. 4.35, physical units
-    r = params.acc_noise_deg ** 2
-    x = np.array([x0, b0])
-    p = np.diag([sd0 ** 2, sb0 ** 2])
-    n = w.shape[0]
-    out_pitch, out_bias, out_var = np.empty(n), np.empty(n), np.empty(n)
-    out_gain, out_innov = np.zeros((n, 2)), np.full(n, np.nan)
-    for k in range(n):
-        if k > 0:
-            rate = w[k] if np.isfinite(w[k]) else 0.0
-            x = np.array([x[0] + (rate - x[1]) * dt, x[1]])   # eq. 4.36
-            p = phi @ p @ phi.T + q                          # eq. 4.31
-        trusted = valid[k] if valid.size else True
-        if trusted and np.isfinite(z[k]):
-            s = (h @ p @ h.T)[0, 0] + r
-            gain = (p @ h.T)[:, 0] / s                       # eq. 4.32
-            innovation = z[k] - x[0]
-            x = x + gain * innovation                        # eq. 4.33
-            p = (np.eye(2) - np.outer(gain, h[0])) @ p       # eq. 4.34
-            out_gain[k] = gain
-            out_innov[k] = innovation
-        out_pitch[k], out_bias[k], out_var[k] = x[0], x[1], p[0, 0]
-    return PitchEstimate(out_pitch, out_bias, out_gain, out_innov, out_var)
-
-
 #: Calm and intense parameter sets for :func:`gated_kalman_pitch` (physical
 #: counterparts of the lab's gating: trust the accelerometer less when intense).
 DEFAULT_CALM = KalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.1, acc_noise_deg=2.0)
 DEFAULT_INTENSE = KalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.01, acc_noise_deg=20.0)
-
-
-def _mask(name, intense, n):
-    m = np.ascontiguousarray(intense)
-    if m.dtype != np.bool_:
-        raise ValueError(f"{name} must be a boolean array, got dtype {m.dtype}")
-    if m.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},) like gyro_dps, got {m.shape}")
-    return m
 
 
 def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanParams = DEFAULT_CALM,
@@ -656,13 +557,13 @@ def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanPara
     >>> print(bool(est.pitch_deg[120] < 10.0))           # barely followed
     True
     """
-    fs = _check_fs(fs_hz)
-    calm = _check_params("calm", calm)
-    hot = _check_params("intense_params", intense_params)
-    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
-    m = _mask("intense", intense, w.shape[0])
+    fs = _checks.sampling_rate(fs_hz)
+    calm = _checks.instance("calm", calm, KalmanParams)
+    hot = _checks.instance("intense_params", intense_params, KalmanParams)
+    w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)
+    m = _checks.bool_mask("intense", intense, w.shape)
     x0, b0 = _initial_state(z, valid, initial_pitch_deg, initial_bias_dps)
-    sb0 = _check_positive("initial_bias_sd_dps", initial_bias_sd_dps)
+    sb0 = _checks.positive("initial_bias_sd_dps", initial_bias_sd_dps)
     sets = [(*calm.q_diag(fs), calm.acc_noise_deg ** 2), (*hot.q_diag(fs), hot.acc_noise_deg ** 2)]
     return _run(w, z, valid, fs, x0, b0, calm.acc_noise_deg ** 2, sb0 ** 2, sets, sel=m,
                 smooth=bool(smooth))
@@ -727,8 +628,10 @@ def smooth_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanPa
         sd = np.asarray(obs_noise_deg, dtype=np.float64)
         if sd.shape != w.shape:
             raise ValueError(f"obs_noise_deg must have shape {w.shape} like gyro_dps, got {sd.shape}")
-        if np.any(sd[np.isfinite(sd)] <= 0):
-            raise ValueError("obs_noise_deg must be positive where finite")
+        bad = np.flatnonzero(np.isfinite(sd) & (sd <= 0))
+        if bad.size:
+            raise ValueError(f"obs_noise_deg must be positive where finite, got {float(sd[bad[0]])!r} "
+                             f"at index {bad[0]}")
         r = np.ascontiguousarray(sd * sd)
     return _run(w, z, valid, fs, x0, b0, sd0 ** 2, sb0 ** 2, [(qa, qb, params.acc_noise_deg ** 2)],
                 rvec=r, smooth=True)
@@ -773,180 +676,8 @@ def acc_norm_obs_noise_deg(acc_g, base_deg, norm_gain_deg_per_g):
     a = np.asarray(acc_g, dtype=float)
     if a.ndim != 2 or a.shape[1] not in (2, 3):
         raise ValueError(f"acc_g must have shape (n, 3) or (n, 2), got {a.shape}")
-    s0 = _check_positive("base_deg", base_deg)
-    c = float(norm_gain_deg_per_g)
-    if not math.isfinite(c) or c < 0:
-        raise ValueError(f"norm_gain_deg_per_g must be finite and >= 0, got {norm_gain_deg_per_g!r}")
+    s0 = _checks.positive("base_deg", base_deg)
+    c = _checks.nonnegative("norm_gain_deg_per_g", norm_gain_deg_per_g)
     dev = np.abs(np.linalg.norm(a, axis=1) - 1.0)
     return np.sqrt(s0 * s0 + (c * dev) ** 2)
-
-
-def lever_arm_acceleration_g(rate_dps, fs_hz, lever_arm_m, cutoff_hz, gravity_ms2=9.80665):
-    """Acceleration of a sensor turning about a fixed axis parallel to its Y axis, in g.
-
-    Parameters
-    ----------
-    rate_dps : array_like, shape (n,)
-        Rate about the body Y axis (deg/s), right-hand rule (see
-        :mod:`gaitwatch_lib.conventions`).
-    fs_hz : float
-        Sampling rate (Hz).
-    lever_arm_m : sequence of 2 floats
-        ``(p_x, p_z)``: the sensor's position relative to the axis, in the
-        body X and Z axes (metres).
-    cutoff_hz : float
-        Cut-off of the zero-phase 2nd-order Butterworth low-pass applied to
-        the rate before differentiating (offline; must be below ``fs_hz / 2``).
-    gravity_ms2 : float, default 9.80665
-        The g used to express the result in g.
-
-    Returns
-    -------
-    ndarray, shape (n, 3)
-        Kinematic acceleration :math:`\\dot\\omega \\times p + \\omega \\times (\\omega \\times p)`
-        in the body frame, in g. A gravity-positive accelerometer (this
-        project's convention) reads ``g_b - result``: add the result to
-        remove the motion.
-
-    Notes
-    -----
-    With :math:`\\omega = (0, w, 0)` and :math:`p = (p_x, 0, p_z)`:
-
-    .. math:: a = (\\dot w p_z - w^2 p_x,\\; 0,\\; -\\dot w p_x - w^2 p_z)
-
-    in rad/s, rad/s^2 and m. NaN rates are linearly interpolated before
-    filtering.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from gaitwatch_lib.orientation.pitch.kalman import lever_arm_acceleration_g
-    >>> a = lever_arm_acceleration_g(np.full(100, 180.0), 100.0, (0.0, 1.0), 10.0, 1.0)
-    >>> print(np.round(a[50], 3))   # centripetal pi^2 m/s^2 towards the axis (-z)
-    [ 0.    0.   -9.87]
-    """
-    fs = _check_fs(fs_hz)
-    w = np.asarray(rate_dps, dtype=float)
-    if w.ndim != 1:
-        raise ValueError(f"rate_dps must be one-dimensional (n,), got shape {w.shape}")
-    p = np.asarray(lever_arm_m, dtype=float)
-    if p.shape != (2,) or not np.all(np.isfinite(p)):
-        raise ValueError(f"lever_arm_m must be two finite numbers (p_x, p_z) in m, got {lever_arm_m!r}")
-    fc = _check_positive("cutoff_hz", cutoff_hz)
-    if fc >= fs / 2:
-        raise ValueError(f"cutoff_hz must be below fs_hz / 2 = {fs / 2}, got {cutoff_hz!r}")
-    g = _check_positive("gravity_ms2", gravity_ms2)
-    bad = ~np.isfinite(w)
-    if bad.all():
-        raise ValueError("rate_dps has no finite sample")
-    if bad.any():
-        idx = np.arange(w.size)
-        w = np.interp(idx, idx[~bad], w[~bad])
-    w = np.radians(w)
-    if w.size > 9:
-        b, a = scipy.signal.butter(2, fc / (fs / 2))
-        w = scipy.signal.filtfilt(b, a, w)
-    wd = np.gradient(w) * fs if w.size > 1 else np.zeros_like(w)
-    px, pz = p
-    return np.column_stack([wd * pz - w * w * px, np.zeros_like(w), -wd * px - w * w * pz]) / g
-
-
-# ---------------------------------------------------------------------------
-# the lab's parametrisation
-# ---------------------------------------------------------------------------
-
-
-def _lab_variances(w, z):
-    vg = float(_nanvar(w))
-    va = float(_nanvar(z))
-    if not (vg > 0 and va > 0):
-        raise ValueError("gyro_dps and acc_pitch_deg must vary (their variances scale Q and R)")
-    return vg, va
-
-
-def _lab_qr(variances, alpha, beta):
-    alpha = _check_positive("alpha", alpha)
-    beta = _check_positive("beta", beta)
-    vg, va = variances
-    return beta * vg, beta * va, alpha * va
-
-
-def lab_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, alpha, beta, *, obs_valid=None) -> PitchEstimate:
-    """The lab's 2-state Kalman filter with its ``(alpha, beta)`` parametrisation (reference facts section 4).
-
-    Parameters
-    ----------
-    gyro_dps, acc_pitch_deg, fs_hz
-        As in :func:`kalman_pitch`.
-    alpha : float
-        Observation scale: ``R = alpha * var(acc_pitch_deg)``, > 0.
-    beta : float
-        Process scale: ``Q = beta * diag(var(gyro_dps), var(acc_pitch_deg))``, > 0.
-    obs_valid : array_like of bool, optional
-        As in :func:`kalman_pitch`.
-
-    Returns
-    -------
-    PitchEstimate
-
-    Notes
-    -----
-    As the lab ran it: ``Q = beta diag(var(w), var(z))`` (the order of the
-    lab's code; the manual's eq. 4.35 writes the angle variance first),
-    ``R = alpha var(z)``, ``P0 = I``, the state started at the first
-    accelerometer angle; only ``beta / alpha`` and the data's variances
-    matter. Defects of the lab's code NOT copied: its loop skipped the last
-    sample (here every sample has an estimate); it started the bias at the
-    first gyro sample (here at 0, since a first sample taken in motion is
-    not a bias); its variances were taken with NaNs propagating (here
-    ``nanvar``).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from gaitwatch_lib.orientation.pitch.kalman import lab_kalman_pitch
-    >>> t = np.arange(1000) / 100.0
-    >>> est = lab_kalman_pitch(10 * np.cos(t), 10 * np.sin(t), 100.0, alpha=1000, beta=0.001)
-    >>> print(est.pitch_deg.shape)
-    (1000,)
-    """
-    fs = _check_fs(fs_hz)
-    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
-    qr = _lab_qr(_lab_variances(w, z), alpha, beta)
-    x0, b0 = _initial_state(z, valid, None, 0.0)
-    return _run(w, z, valid, fs, x0, b0, 1.0, 1.0, [qr])
-
-
-#: The lab's default gating sets ``(alpha, beta)`` (reference facts section 4).
-LAB_GATED_CALM = (100.0, 0.001)
-LAB_GATED_INTENSE = (10000.0, 1e-5)
-
-
-def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm=LAB_GATED_CALM,
-                           intense_ab=LAB_GATED_INTENSE, *, obs_valid=None) -> PitchEstimate:
-    """The lab's gated Kalman filter: :func:`lab_kalman_pitch` with ``(alpha, beta)`` switched by a mask.
-
-    Parameters
-    ----------
-    gyro_dps, acc_pitch_deg, fs_hz
-        As in :func:`kalman_pitch`.
-    intense : array_like of bool, shape (n,)
-        True where motion is intense.
-    calm, intense_ab : (float, float)
-        ``(alpha, beta)`` of the calm and intense samples; defaults the lab's
-        (100, 0.001) and (10000, 1e-5).
-    obs_valid : array_like of bool, optional
-        As in :func:`kalman_pitch`.
-
-    Returns
-    -------
-    PitchEstimate
-    """
-    fs = _check_fs(fs_hz)
-    w, z, valid = _check_signals(gyro_dps, acc_pitch_deg, obs_valid)
-    m = _mask("intense", intense, w.shape[0])
-    v = _lab_variances(w, z)
-    sets = [_lab_qr(v, *calm), _lab_qr(v, *intense_ab)]
-    x0, b0 = _initial_state(z, valid, None, 0.0)
-    return _run(w, z, valid, fs, x0, b0, 1.0, 1.0, sets, sel=m)
 
