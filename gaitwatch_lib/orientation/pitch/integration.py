@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gaitwatch_lib import _checks
+
 
 def integrate_trapezoid(rate_dps, fs_hz, initial_deg=0.0):
     """Integrate an angular rate with the trapezoidal rule (manual eq. 4.1/4.2).
@@ -51,15 +53,9 @@ def integrate_trapezoid(rate_dps, fs_hz, initial_deg=0.0):
     >>> print(round(float(integrate_trapezoid(np.full(101, 10.0), 100.0)[-1]), 6))
     10.0
     """
-    w = np.asarray(rate_dps, dtype=float)
-    if w.ndim != 1:
-        raise ValueError(f"rate_dps must be one-dimensional (n,), got shape {w.shape}")
-    fs = float(fs_hz)
-    if not np.isfinite(fs) or fs <= 0:
-        raise ValueError(f"fs_hz must be a finite positive number, got {fs_hz!r}")
-    a0 = float(initial_deg)
-    if not np.isfinite(a0):
-        raise ValueError(f"initial_deg must be finite, got {initial_deg!r}")
+    w = _checks.array_1d("rate_dps", rate_dps)
+    fs = _checks.sampling_rate(fs_hz)
+    a0 = _checks.finite("initial_deg", initial_deg)
     out = np.empty(w.shape[0])
     if w.shape[0] == 0:
         return out
