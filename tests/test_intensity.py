@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from gaitwatch_lib.orientation.pitch import intensity
 from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity, ltsd_intensity
 
 
@@ -79,13 +80,11 @@ def test_bad_inputs():
 
 
 def test_chunked_processing_matches_single_chunk(monkeypatch):
-    import gaitwatch_lib.orientation.pitch.intensity as mod
-
     a = calm(5000)
     a[1500:1700] += 0.4 * np.sin(np.arange(200))
     a[3000:3020] += 0.5
     full = [f(a, 3.0) for f in (fsd_intensity, ltsd_intensity)]
-    monkeypatch.setattr(mod, "CHUNK_FRAMES", 5)
+    monkeypatch.setattr(intensity, "CHUNK_FRAMES", 5)
     small = [f(a, 3.0) for f in (fsd_intensity, ltsd_intensity)]
     for x, y in zip(full, small):
         np.testing.assert_array_equal(x.mask, y.mask)
