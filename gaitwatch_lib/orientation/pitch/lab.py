@@ -1,4 +1,4 @@
-"""The lab's own 2-state pitch filters, kept for comparison (reference facts section 4).
+"""The lab's own 2-state pitch filters, kept for comparison with the project's.
 
 What the lab's MATLAB code did: the filter of manual section 4.1.3.2
 (state eq. 4.19, prediction eq. 4.36 and 4.31, update eq. 4.32-4.34), with
