@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib import conventions as cv
-from gaitwatch_lib.orientation.quaternion import filters as qf
+from gaitwatch_lib.orientation import quaternion as qf
 from gaitwatch_lib.benchmarks import broad
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.paths import shared_dir

@@ -2,7 +2,7 @@
 
 The box (type C unit) has a triaxial accelerometer, gyroscope and
 magnetometer; its orientation is estimated with the quaternion methods of
-manual section 4.2 (:mod:`gaitwatch_lib.orientation.quaternion.filters`) and with vqf
+manual section 4.2 (:mod:`gaitwatch_lib.orientation.quaternion`) and with vqf
 (:mod:`gaitwatch_lib.orientation.peers`), all in the project's convention
 (:mod:`gaitwatch_lib.conventions`).
 """
@@ -13,15 +13,51 @@ import numpy as np
 
 from gaitwatch_lib.conventions import quat_to_euler_zyx
 from gaitwatch_lib.orientation.peers import vqf_orientation
-from gaitwatch_lib.orientation.quaternion.filters import QUATERNION_FILTERS, gradient_descent_observation
+from gaitwatch_lib.orientation.quaternion.madgwick import gradient_descent_observation
+from gaitwatch_lib.orientation.quaternion.registry import QUATERNION_FILTERS
 
 
 def trunk_quaternions(signals, methods=None, with_vqf: bool = True) -> dict:
     """Quaternions (n, 4) of the trunk box per method, from :class:`CalibratedSignals`.
 
-    Methods: the keys of :data:`~gaitwatch_lib.orientation.quaternion.filters.QUATERNION_FILTERS`
-    (6D: gyroscope and accelerometer), ``"gradient-descent (acc+mag)"`` (the
-    9D observation of eq. 4.40-4.57 alone) and ``"vqf-offline"``.
+    Parameters
+    ----------
+    signals : CalibratedSignals
+        Calibrated signals (:class:`gaitwatch_lib.device.profile.CalibratedSignals`):
+        ``gyro_dps["trunk"]`` (n, 3) deg/s, ``acc_g["trunk"]`` (n, 3)
+        gravity-positive g, ``mag_gauss`` (n, 3), ``saturated["trunk/acc"]``
+        (n,) bool if present, ``fs_hz``.
+    methods : iterable of str, optional
+        Keys of :data:`~gaitwatch_lib.orientation.quaternion.registry.QUATERNION_FILTERS`
+        (6D: gyroscope and accelerometer, default parameters); default all.
+    with_vqf : bool, default True
+        Add ``"vqf-offline"`` (:func:`~gaitwatch_lib.orientation.peers.vqf_orientation`).
+
+    Returns
+    -------
+    dict
+        Method name -> quaternions (n, 4) body -> navigation (z down,
+        :mod:`gaitwatch_lib.conventions`): the ``methods``, then
+        ``"gradient-descent (acc+mag)"`` (the 9D observation of eq. 4.40-4.57
+        alone) and, with ``with_vqf``, ``"vqf-offline"``.
+
+    Raises
+    ------
+    ValueError
+        If a method is not a registered quaternion filter.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from types import SimpleNamespace
+    >>> from gaitwatch_lib.conventions import quat_pitch_deg
+    >>> n = 300
+    >>> sig = SimpleNamespace(fs_hz=100.0, gyro_dps={"trunk": np.zeros((n, 3))},
+    ...                       acc_g={"trunk": np.tile([-0.5, 0.0, np.sqrt(0.75)], (n, 1))},
+    ...                       mag_gauss=np.tile([0.2, 0.0, 0.4], (n, 1)), saturated={})
+    >>> q = trunk_quaternions(sig, methods=["madgwick"], with_vqf=False)
+    >>> list(q), round(float(quat_pitch_deg(q["madgwick"][-1])), 4)
+    (['madgwick', 'gradient-descent (acc+mag)'], 30.0)
     """
     gyr = np.radians(np.asarray(signals.gyro_dps["trunk"], dtype=float))
     acc = np.asarray(signals.acc_g["trunk"], dtype=float)
@@ -39,7 +75,26 @@ def trunk_quaternions(signals, methods=None, with_vqf: bool = True) -> dict:
 
 
 def trunk_angles(quaternions: dict) -> dict:
-    """``{"pitch": {method: deg}, "roll": {method: deg}}`` (Z-Y-X angles, conventions module)."""
+    """Pitch and roll of every method's quaternions (Z-Y-X angles, :mod:`gaitwatch_lib.conventions`).
+
+    Parameters
+    ----------
+    quaternions : dict
+        Method name -> quaternions (n, 4), as :func:`trunk_quaternions` returns.
+
+    Returns
+    -------
+    dict
+        ``{"pitch": {method: ndarray (n,) deg}, "roll": {method: ndarray (n,) deg}}``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.conventions import euler_zyx_to_quat
+    >>> angles = trunk_angles({"m": euler_zyx_to_quat(0.0, 20.0, -5.0)[None, :]})
+    >>> print(round(float(angles["pitch"]["m"][0]), 6), round(float(angles["roll"]["m"][0]), 6))
+    20.0 -5.0
+    """
     pitch, roll = {}, {}
     for name, q in quaternions.items():
         _, p, r = quat_to_euler_zyx(q)
