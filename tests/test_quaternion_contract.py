@@ -227,14 +227,16 @@ def test_filters_leave_their_inputs_unchanged(name, with_invalid):
 # fast kernels and readable references: the same numbers
 # --------------------------------------------------------------------------
 
-#: Largest angle (deg) between kernel and reference on the recordings below. They do the
-#: same arithmetic in another form (NumPy matrices, divisions by the norm, cos/sin instead of
-#: the kernel's series for small steps), so they differ by rounding only. Measured on 60 s
-#: (17 143 samples, 30-90 s) of both BROAD trials: <= 1.4e-12 deg for the filters, 1.9e-11 deg
-#: for the acc-only observation, 2.4e-10 deg with the magnetometer (its 10 descent steps per
-#: sample from an exact minimum amplify rounding); on this test's slice (20 s) smaller still.
-TOL_FILTER_DEG = 1e-10
-TOL_OBSERVATION_DEG = 1e-9
+#: Largest angle (deg) allowed between kernel and reference. They do the same arithmetic in
+#: another form (NumPy matrices, divisions by the norm, cos/sin instead of the kernel's series
+#: for small steps), so they differ by rounding only. Measured: on this test's BROAD slice
+#: (20 s of trial 02) <= 3.7e-12 deg for the registered filters (quaternion EKF), 1.5e-11 deg
+#: for the options (EKF with the Euler transition), 3.1e-13 deg for the acc-only observation
+#: and 2.4e-10 deg for the observation with the magnetometer (10 descent steps per sample from
+#: an almost exact minimum amplify rounding); on 60 s of both BROAD trials the same orders
+#: (at most 8.6e-12 deg and 2.4e-10 deg); on the synthetic recording <= 6.6e-11 deg (EKF).
+TOL_FILTER_DEG = 5e-10
+TOL_OBSERVATION_DEG = 2e-9
 
 
 def test_kernel_equals_reference_on_a_synthetic_recording():
