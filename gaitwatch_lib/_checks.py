@@ -120,3 +120,15 @@ def instance(name: str, value, cls: type):
     if not isinstance(value, cls):
         raise ValueError(f"{name} must be a {cls.__name__}, got {type(value).__name__} {reprlib.repr(value)}")
     return value
+
+
+def min_samples(name: str, x, min_samples: int):
+    """``x`` itself if it has at least ``min_samples`` rows (samples); ValueError otherwise.
+
+    For arrays whose shape another check has already fixed (e.g. :func:`array_n3`);
+    :func:`array_1d` takes ``min_samples`` itself.
+    """
+    n = len(x)
+    if n < min_samples:
+        raise ValueError(f"{name} has {n} sample(s); at least {min_samples} are needed")
+    return x

@@ -46,3 +46,29 @@ def test_cycles():
     assert all(abs((b - a) - 100) <= 1 for a, b in cyc)
     rows = per_cycle(rate + 1.0, rate, cyc)
     assert rows[0]["bias_deg"] == pytest.approx(1.0)
+
+
+def test_rmse_is_the_one_implementation_of_every_variant():
+    from gaitwatch_lib.validation.metrics import rmse_deg
+
+    est = np.array([3.0, 3.0, 5.0, np.nan, 7.0])
+    ref = np.zeros(5)
+    d = est - ref
+    # NaN skipped (the default), NaN kept (the lab's scoring: NaN propagates)
+    assert rmse_deg(est, ref) == float(np.sqrt(np.mean(d[np.isfinite(d)] ** 2)))
+    assert np.isnan(rmse_deg(est, ref, finite_only=False))
+    # a selection (slice or mask) and a static offset over other samples, in that order
+    assert rmse_deg(est, ref, select=slice(2, 3), offset_from=slice(0, 2)) == 2.0
+    mask = np.array([False, False, True, True, True])
+    assert rmse_deg(est, ref, select=mask, offset_from=slice(0, 2), return_n=True) == (np.sqrt(10.0), 2)  # (5 - 3, 7 - 3)
+    # no valid offset sample: nothing removed
+    assert rmse_deg(est, ref, select=slice(0, 1), offset_from=slice(3, 4)) == 3.0
+    # agreement's RMSE is this one
+    ok = np.isfinite(est)
+    assert agreement(est, ref).rmse_deg == rmse_deg(est[ok], ref[ok], finite_only=False)
+    with pytest.raises(ValueError, match="no sample"):
+        rmse_deg(est, ref, select=slice(3, 4))
+    with pytest.raises(ValueError, match="same shape"):
+        rmse_deg(est, ref[:4])
+    with pytest.raises(ValueError, match="select"):
+        rmse_deg(est, ref, select=mask[:3])

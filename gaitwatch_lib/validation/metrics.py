@@ -49,6 +49,88 @@ class Agreement:
         return asdict(self)
 
 
+def _index(name, index, shape):
+    """A slice as is; anything else a boolean mask of ``shape``."""
+    if isinstance(index, slice):
+        return index
+    m = np.asarray(index, dtype=bool)
+    if m.shape != shape:
+        raise ValueError(f"{name} has shape {m.shape}; expected {shape} (a boolean mask) or a slice")
+    return m
+
+
+def rmse_deg(estimate_deg, reference_deg, *, select=None, offset_from=None, finite_only: bool = True,
+             return_n: bool = False):
+    r"""Root-mean-square difference of two angle series (deg): THE RMSE of the project.
+
+    Parameters
+    ----------
+    estimate_deg, reference_deg : array_like, shape (n,)
+        Angles in degrees on the same time axis.
+    select : slice or bool array (n,), optional
+        Samples scored (default all), e.g. ``slice(300, None)`` after a
+        filter settles or BROAD's ``movement`` flags.
+    offset_from : slice or bool array (n,), optional
+        Samples whose mean difference (a static offset, e.g. over the quiet
+        standing) is removed before scoring; default none. If none of them
+        is valid, nothing is removed.
+    finite_only : bool, default True
+        Leave out samples whose difference is NaN or infinite (both in
+        ``offset_from`` and in ``select``). False: NaN propagates (a diverged
+        estimate scores NaN, which a tuning treats as no score).
+    return_n : bool, default False
+        Also return the number of samples scored.
+
+    Returns
+    -------
+    float, or (float, int) with ``return_n``
+
+    Raises
+    ------
+    ValueError
+        Shapes that differ, or no sample left to score.
+
+    Notes
+    -----
+    With :math:`d_k = e_k - r_k`, :math:`S` the scored samples and :math:`Q`
+    those of ``offset_from``:
+
+    .. math:: \mathrm{RMSE} = \sqrt{\tfrac{1}{|S|}\sum_{k \in S} (d_k - \bar d_Q)^2},
+              \quad \bar d_Q = \tfrac{1}{|Q|}\sum_{k \in Q} d_k
+
+    computed in that order: difference, offset, selection, square, mean,
+    root (every RMSE of the validation and the benchmarks is this function).
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.validation.metrics import rmse_deg
+    >>> print(rmse_deg([1.0, 3.0, 5.0], [0.0, 0.0, float("nan")]))
+    2.23606797749979
+    >>> print(rmse_deg([2.0, 2.0, 5.0, 3.0], [0.0, 0.0, 0.0, 0.0], select=slice(2, None), offset_from=slice(0, 2)))
+    2.23606797749979
+    """
+    e = np.asarray(estimate_deg, dtype=float)
+    r = np.asarray(reference_deg, dtype=float)
+    if e.shape != r.shape:
+        raise ValueError(f"estimate_deg and reference_deg must have the same shape; got {e.shape} and {r.shape}")
+    d = e - r
+    offset = None
+    if offset_from is not None:
+        q = d[_index("offset_from", offset_from, d.shape)]
+        if finite_only:
+            q = q[np.isfinite(q)]
+        offset = q.mean() if q.size else None
+    s = d if select is None else d[_index("select", select, d.shape)]
+    if finite_only:
+        s = s[np.isfinite(s)]
+    if s.size == 0:
+        raise ValueError("no sample to score: the selection holds no sample with a finite difference")
+    if offset is not None:
+        s = s - offset
+    rmse = float(np.sqrt(np.mean(s * s)))
+    return (rmse, int(s.size)) if return_n else rmse
+
+
 def agreement(estimate_deg, reference_deg, mask=None) -> Agreement:
     """Agreement metrics of two angle series (see :class:`Agreement`).
 
@@ -91,7 +173,7 @@ def agreement(estimate_deg, reference_deg, mask=None) -> Agreement:
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = float(np.corrcoef(e[ok], r[ok])[0, 1]) if np.std(e[ok]) > 0 and np.std(r[ok]) > 0 else float("nan")
     pe, pr = np.percentile(e[ok], [5, 95]), np.percentile(r[ok], [5, 95])
-    return Agreement(n, excluded, float(np.sqrt(np.mean(d * d))), bias, sd, float(np.abs(d).max()), corr,
+    return Agreement(n, excluded, rmse_deg(e[ok], r[ok], finite_only=False), bias, sd, float(np.abs(d).max()), corr,
                      bias - 1.96 * sd, bias + 1.96 * sd, float(pe[1] - pe[0]), float(pr[1] - pr[0]))
 
 
