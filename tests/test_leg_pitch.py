@@ -69,3 +69,39 @@ def test_saturated_accelerometer_is_not_trusted(method):
     a[800:1000] = [3.0, 3.0]  # clipped readings: an impossible angle
     p = leg_pitch(method, w, a, FS, saturated=sat)
     assert np.abs(p[800:1000] - 10.0).max() < 1.0, method
+
+
+def test_frozen_parameters_are_read_from_the_data_file():
+    from gaitwatch_lib.orientation import leg_pitch as lp
+    from gaitwatch_lib.orientation.methods import LEG, method
+
+    assert lp.LEGS_PARAMS.path == lp.LEGS_PARAMS_FILE and lp.LEGS_PARAMS.source["study"] == "legs"
+    assert "seed 1" in lp.LEGS_PARAMS.source["training_data"]
+    # today's values, exactly (they were constants of this module before the data file)
+    assert (lp.LEG_KF.gyro_noise_dps, lp.LEG_KF.bias_walk_dps_per_s, lp.LEG_KF.acc_noise_deg) == (2.0, 1.0, 60.0)
+    assert (lp.LEG_GATED.calm_acc_noise_deg, lp.LEG_GATED.intense_acc_noise_deg) == (28.0, 25.8)
+    assert (lp.LEG_SMOOTHER.kalman.bias_walk_dps_per_s, lp.LEG_SMOOTHER.norm_gain_deg_per_g,
+            lp.LEG_SMOOTHER.rate_gain_deg_per_dps) == (0.623, 178.0, 0.470)
+    assert lp.LEG_INERTIAL.tau_s == 5.1
+    for name, p in lp.FROZEN_PARAMS.items():
+        assert isinstance(p, method(name, LEG).params_class), name
+
+
+@pytest.mark.parametrize("method", ["kf", "gated-kf", "smoother", "inertial", "lab-kf"])
+def test_params_is_one_object_of_the_methods_class(method):
+    from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS
+
+    w, a, _truth = _rotating(n=400)
+    default = leg_pitch(method, w + 0.01 * np.sin(np.arange(400)), a, FS)
+    explicit = leg_pitch(method, w + 0.01 * np.sin(np.arange(400)), a, FS, params=FROZEN_PARAMS[method])
+    np.testing.assert_array_equal(default, explicit)
+    with pytest.raises(ValueError, match="params"):
+        leg_pitch(method, w, a, FS, params={"acc_noise_deg": 1.0})
+
+
+def test_methods_without_parameters_refuse_them():
+    from gaitwatch_lib.orientation.leg_pitch import LEG_KF
+
+    w, a = _static(0.0, 100)
+    with pytest.raises(ValueError, match="no parameters"):
+        leg_pitch("acc", w, a, FS, params=LEG_KF)

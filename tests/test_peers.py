@@ -89,3 +89,17 @@ def test_vqf_nan_samples_are_skipped():
 def test_vqf_bad_inputs(kwargs, match):
     with pytest.raises(ValueError, match=match):
         peers.vqf_orientation(**kwargs)
+
+
+def test_vqf_enu_output_and_gravity_are_the_adapters_options():
+    gyro, acc = static_reading(0.0, 30.0, 0.0, n=200)
+    q_enu = peers.vqf_orientation(gyro, acc, FS, nav_frame="enu")
+    # the project's quaternion is the half turn times vqf's own, exactly
+    np.testing.assert_array_equal(peers.vqf_to_project_quat(q_enu), peers.vqf_orientation(gyro, acc, FS))
+    # the specific force vqf gets is -gravity_ms2 * acc_g: vqf's output does not depend on its scale at rest
+    q_g = peers.vqf_orientation(gyro, acc, FS, gravity_ms2=9.797024)
+    assert abs(cv.quat_pitch_deg(q_g[-1]) - 30.0) < 0.1
+    with pytest.raises(ValueError, match="nav_frame"):
+        peers.vqf_orientation(gyro, acc, FS, nav_frame="nwu")
+    with pytest.raises(ValueError, match="gravity_ms2"):
+        peers.vqf_orientation(gyro, acc, FS, gravity_ms2=0.0)

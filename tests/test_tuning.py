@@ -66,3 +66,110 @@ def test_bad_arguments():
         tune_parameters(lambda t, p: float("nan"), [1], {"a": 1.0})
     with pytest.raises(ValueError, match="bounds"):
         tune_parameters(lambda t, p: 0.0, [1], {"a": 1.0}, bounds={"a": (2.0, 3.0)})
+
+
+# --- the registry's methods: one generic flatten / rebuild, files of tuned values ---------------------------
+
+from gaitwatch_lib.errors import FileFormatError  # noqa: E402
+from gaitwatch_lib.orientation.methods import LEG, REGISTRY, RIG, method  # noqa: E402
+from gaitwatch_lib.orientation.params import (GatedKalmanParams, InertialParams, LeverSmootherParams,  # noqa: E402
+    SmootherParams, field_names, flatten, params_file_text, read_params_file, rebuild, write_params_file)
+from gaitwatch_lib.tuning.search import tune_method  # noqa: E402
+
+SOURCE = dict(study="test", training_data="three synthetic trials", command="pytest", date="2026-12-17")
+
+
+@pytest.mark.parametrize("params", [
+    KalmanParams(2.0, 0.623, 60.0), GatedKalmanParams(2.0, 1.0, 28.0, 25.8), InertialParams(5.1),
+    SmootherParams(KalmanParams(2.0, 0.1 + 0.2, 60.0), 178.0, 0.47),
+    LeverSmootherParams(KalmanParams(3.69, 0.3, 0.71), 0.0201, -0.304, 1.56, 6.0)])
+def test_flatten_rebuild_and_the_file_round_trip_exactly(params, tmp_path):
+    flat = flatten(params)
+    assert tuple(flat) == field_names(type(params))
+    assert rebuild(type(params), flat) == params
+    path = write_params_file(tmp_path / "p.toml", params_file_text(SOURCE, {"m": params}, {"m": 0.1 + 0.7}))
+    back = read_params_file(path, {"m": type(params)})
+    assert back.params == {"m": params} and back.source == SOURCE and back.training_mean_rmse_deg == {"m": 0.1 + 0.7}
+    with pytest.raises(FileExistsError):
+        write_params_file(path, "x")
+
+
+def test_rebuild_refuses_unknown_missing_and_bad_values():
+    with pytest.raises(ValueError, match="no field 'tau'"):
+        rebuild(InertialParams, {"tau": 1.0})
+    with pytest.raises(ValueError, match="missing"):
+        rebuild(GatedKalmanParams, {"gyro_noise_dps": 1.0})
+    with pytest.raises(ValueError, match="InertialParams.tau_s"):
+        rebuild(InertialParams, {"tau_s": -1.0})
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda t: t.replace('date = "2026-12-17"\n', ""), "source.date"),
+    (lambda t: t.replace("tau_s = 5.1", "tau = 5.1"), "params.m.tau"),
+    (lambda t: t.replace("tau_s = 5.1", 'tau_s = "5.1"'), "params.m.tau_s"),
+    (lambda t: t.replace("tau_s = 5.1", "tau_s = -5.1"), "InertialParams.tau_s"),
+    (lambda t: t.replace("[params.m]", "[params.other]"), "params.m"),
+    (lambda t: t + "[extra]\n", "extra"),
+    (lambda t: t.replace("[source]", "[source"), "not a TOML file"),
+])
+def test_a_malformed_file_names_the_file_and_the_key(tmp_path, edit, match):
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(params_file_text(SOURCE, {"m": InertialParams(5.1)})))
+    with pytest.raises(FileFormatError, match=match) as err:
+        read_params_file(path, {"m": InertialParams})
+    assert str(path) in str(err.value)
+    with pytest.raises(FileNotFoundError, match="missing.toml"):
+        read_params_file(tmp_path / "missing.toml", {"m": InertialParams})
+
+
+def test_every_registered_method_states_its_inputs_class_and_tuned_fields():
+    for needs, family in REGISTRY.items():
+        for name, m in family.items():
+            assert m.name == name and m.needs == needs
+            assert callable(m.function)
+            if m.tuned:
+                assert set(m.tuned) <= set(field_names(m.params_class)), name
+    # the same estimator has one name in every family: the smoother is "smoother" on the legs and on the rig
+    assert "smoother" in REGISTRY[LEG] and "smoother" in REGISTRY[RIG] and "rts-smoother" not in REGISTRY[RIG]
+    with pytest.raises(KeyError, match="unknown method"):
+        method("rts-smoother", RIG)
+
+
+def test_tune_method_searches_only_the_registered_fields():
+    m = method("kf", LEG)
+    trials = make_trials()
+
+    def obj(trial, p):
+        truth, gyro, acc = trial
+        est = kalman_pitch(gyro, acc, 100.0, p).pitch_deg
+        return float(np.sqrt(np.mean((est[200:] - truth[200:]) ** 2)))
+
+    start = KalmanParams(1.0, 0.5, 20.0)
+    params, res = tune_method(m, start, obj, trials, max_evaluations=150)
+    assert set(res.params) == {"bias_walk_dps_per_s", "acc_noise_deg"}     # the gyro noise is held
+    assert params.gyro_noise_dps == 1.0 and params.acc_noise_deg == res.params["acc_noise_deg"]
+    # the same search as tune_parameters on the flat fields, within the method's bounds
+    same = tune_parameters(lambda t, p: obj(t, KalmanParams(1.0, p["bias_walk_dps_per_s"], p["acc_noise_deg"])),
+                           trials, {"bias_walk_dps_per_s": 0.5, "acc_noise_deg": 20.0},
+                           bounds=dict(m.bounds), max_evaluations=150)
+    assert same.params == res.params and same.per_trial == res.per_trial
+
+
+def test_legs_file_written_from_tuning_results_reads_back_and_the_command_refuses_before_work(tmp_path):
+    from gaitwatch_lib.cli import tune as tune_cli
+    from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS
+    from gaitwatch_lib.orientation.methods import tuned_methods
+    from gaitwatch_lib.tuning.legs import TUNABLE, params_file
+
+    tuned = {m: FROZEN_PARAMS[m] for m in TUNABLE}
+    text = params_file(tuned, {m: 1.0 for m in TUNABLE}, 1, 2, 10, "gaitwatch tune legs --seed 1 --write")
+    path = write_params_file(tmp_path / "legs.toml", text)
+    back = read_params_file(path, {m: method(m, LEG).params_class for m in tuned_methods(LEG)})
+    assert back.params == tuned and "seed 1" in back.source["training_data"]
+    with pytest.raises(ValueError, match="missing"):
+        params_file({"kf": tuned["kf"]}, {"kf": 1.0}, 1, 2, 10, "x")
+    # refused before the (slow) simulation: an existing file without --overwrite, a partial file
+    with pytest.raises(FileExistsError, match="overwrite"):
+        tune_cli.main(["legs", "--write", str(path)])
+    with pytest.raises(SystemExit):
+        tune_cli.main(["legs", "--methods", "kf", "--write", str(tmp_path / "new.toml")])

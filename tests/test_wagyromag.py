@@ -1,17 +1,23 @@
-"""Wagyromag rig: reader, calibration as the lab applied it, estimators with frozen parameters.
+"""Wagyromag rig: reader, calibration as the lab applied it, the rig methods with their frozen parameters.
 
 The real files are read from ``shared/data/real/wagyromag`` (skip locally,
 FAIL on CI when missing: see ``conftest.require_real``).
 """
 
+import json
+
 import numpy as np
 import pytest
 import scipy.io
 
+from gaitwatch_lib.cli.bench import wagyromag as bench
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.datasets.wagyromag import (FROZEN_PARAMS, METHODS, WAGYROMAG_COLUMNS, calibrate_wagyromag,
-    estimate_pitch, imu_frame_signals, load_wagyromag_calibration, read_wagyromag_csv, rig_pitch_from_gravity_deg,
-    rig_pitch_from_quat_deg, score_rmse_deg)
+from gaitwatch_lib.datasets.wagyromag import (FROZEN_PARAMS, METHODS, PER_TRIAL, TUNING_START, WAGYROMAG_COLUMNS,
+    WAGYROMAG_PARAMS_FILE, calibrate_wagyromag, estimate_pitch, imu_frame_signals, load_wagyromag_calibration,
+    read_wagyromag_csv, rig_pitch_from_gravity_deg, rig_pitch_from_quat_deg, score_rmse_deg)
+from gaitwatch_lib.orientation.methods import RIG, method
+from gaitwatch_lib.orientation.params import field_names, flatten
+from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
 
 
 @pytest.fixture
@@ -108,31 +114,27 @@ def test_reader_errors(tmp_path):
 
 
 def test_frozen_methods_on_trial01(trial01):
-    scores = {m: score_rmse_deg(estimate_pitch(trial01, m), trial01) for m in METHODS}
+    scores = {m: score_rmse_deg(estimate_pitch(trial01, m), trial01) for m in METHODS if m not in PER_TRIAL}
     assert scores["acc-only"] > 10.0
     assert scores["kf"] < 0.3 * scores["acc-only"]
-    assert scores["rts-smoother"] < scores["kf"]
-    assert scores["lever-rts-smoother"] < min(scores["vqf-offline-6d"], scores["rts-smoother"])
+    assert scores["smoother"] < scores["kf"]
+    assert scores["lever-rts-smoother"] < min(scores["vqf-offline-6d"], scores["smoother"])
     assert scores["lever-rts-smoother"] < 1.5
-    assert set(FROZEN_PARAMS) == {m for m, (_f, init, _l) in METHODS.items() if init}
+    assert set(FROZEN_PARAMS) == {m for m in METHODS if method(m, RIG).tuned and m not in PER_TRIAL}
 
 
 def test_estimate_pitch_errors(trial01):
     with pytest.raises(KeyError, match="unknown method"):
         estimate_pitch(trial01, "nope")
     with pytest.raises(ValueError, match="optimised per trial"):
-        estimate_pitch(trial01, "lab-kf-optimised-per-trial")
-    with pytest.raises(ValueError, match="lack"):
+        estimate_pitch(trial01, "lab-kf")
+    with pytest.raises(ValueError, match="KalmanParams"):
         estimate_pitch(trial01, "kf", {"acc_noise_deg": 1.0})
     with pytest.raises(ValueError, match="shape"):
         score_rmse_deg(np.zeros(5), trial01)
 
 
 def test_benchmark_command_lines(wdir, capsys):
-    import json
-
-    from gaitwatch_lib.benchmarks import wagyromag as bench
-
     assert bench.main([str(wdir), "--methods", "acc-only,kf", "--no-lab"]) == 0
     rec = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
     trials = sorted(p.stem[-2:] for p in wdir.glob("pitch_fast_slow_*.CSV"))
@@ -141,3 +143,39 @@ def test_benchmark_command_lines(wdir, capsys):
     assert 15.0 < mean["rmse_deg"] < 21.0 and mean["n_trials"] == len(trials) and "sd_deg" in mean
     with pytest.raises(ValueError, match="unknown"):
         bench.main([str(wdir), "--methods", "nope"])
+
+
+def test_frozen_parameters_come_from_the_data_file():
+    # the file names its training data and command; every tuned method's class is the registry's
+    from gaitwatch_lib.datasets.wagyromag import WAGYROMAG_PARAMS
+
+    assert WAGYROMAG_PARAMS.path == WAGYROMAG_PARAMS_FILE and WAGYROMAG_PARAMS.source["study"] == "wagyromag"
+    assert "01, 02, 03, 04, 05, 06, 07, 08" in WAGYROMAG_PARAMS.source["training_data"]
+    assert WAGYROMAG_PARAMS.source["command"].startswith("gaitwatch bench wagyromag")
+    for name, p in FROZEN_PARAMS.items():
+        m = method(name, RIG)
+        assert isinstance(p, m.params_class), name
+        # the fields the tuning does not touch are those it starts from (gyro noise, cut-off, no mount)
+        fixed = [k for k in field_names(m.params_class) if k not in m.tuned]
+        assert {k: flatten(p)[k] for k in fixed} == {k: flatten(TUNING_START[name])[k] for k in fixed}, name
+    # the values pasted in the code before the data file (mean RMSE 0.585 deg on 01-08)
+    assert flatten(FROZEN_PARAMS["lever-rts-smoother"])["lever_z_m"] == 0.3044914603135586
+
+
+def test_tune_write_refuses_to_overwrite_and_writes_a_readable_file(wdir, tmp_path, capsys):
+    out = tmp_path / "wagyromag.toml"
+    out.write_text("keep")
+    with pytest.raises(FileExistsError, match="overwrite"):
+        bench.main([str(wdir), "--tune", "--train", "01", "--write", str(out)])
+    assert out.read_text() == "keep"
+    with pytest.raises(SystemExit):
+        bench.main([str(wdir), "--tune", "--methods", "kf", "--write", str(out)])   # a partial file: refused
+
+
+def test_tune_with_write_reproduces_the_shipped_file_on_one_method(wdir, capsys):
+    # the tuning from TUNING_START on trials 01-08 gives back the frozen values bit for bit
+    assert bench.main([str(wdir), "--tune", "--methods", "vqf-offline-6d"]) == 0
+    (rec,) = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
+    assert rec["params"] == {"tau_acc_s": FROZEN_PARAMS["vqf-offline-6d"].tau_acc_s}
+    assert estimate_pitch.__module__ == "gaitwatch_lib.datasets.wagyromag"
+    assert isinstance(FROZEN_PARAMS["kf"], KalmanParams)

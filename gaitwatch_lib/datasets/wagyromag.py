@@ -38,11 +38,16 @@ record, ``acc_g``, is in the lab's swapped axes, which are the gyro's axes
 (:func:`imu_frame_signals`); :func:`rig_pitch_from_quat_deg` turns an
 estimated orientation back into the rig angle.
 
-Estimators (:data:`METHODS`, :func:`estimate_pitch`)
-----------------------------------------------------
-All run on the pitch-rate gyro and the accelerometer; their parameters are
-:data:`FROZEN_PARAMS`, chosen by :func:`gaitwatch_lib.tuning.search.tune_parameters`
-on trials 01-08 only. The 2-state filters use the physical
+Estimators (:func:`estimate_pitch`)
+-----------------------------------
+The rig methods of the registry (:mod:`gaitwatch_lib.orientation.methods`,
+``needs="rig"``; the functions in :mod:`gaitwatch_lib.orientation.rig_pitch`)
+run on :attr:`WagyromagTrial.signals`: the pitch-rate gyro, the accelerometer
+and the lab's FSD mask on ``|a|`` at 6 dB. Their parameters are
+:data:`FROZEN_PARAMS`, read from ``gaitwatch_lib/params/wagyromag.toml``,
+which :func:`gaitwatch_lib.tuning.search.tune_method` produced on trials
+01-08 only, from :data:`TUNING_START` (command: ``gaitwatch bench wagyromag
+DIR --tune --write``). The 2-state filters use the physical
 :class:`~gaitwatch_lib.orientation.pitch.kalman.KalmanParams` with the gyro noise fixed
 at the quantisation noise of the gyro (:data:`WAGYROMAG_GYRO_NOISE_DPS`),
 so only the accelerometer noise and the bias walk are tuned.
@@ -50,15 +55,15 @@ so only the accelerometer noise and the bias walk are tuned.
 - ``acc-only``: the lab's accelerometer angle; ``gyro-integration``:
   trapezoid integration from the first accelerometer angle.
 - ``kf``, ``gated-kf`` (the lab's FSD mask on ``|a|`` at 6 dB, its own
-  accelerometer noise when intense), ``rts-smoother``: manual section 4.1.3
-  and its offline smoother.
+  accelerometer noise when intense), ``smoother``: manual section 4.1.3
+  and its offline RTS smoother.
 - ``lever-rts-smoother``, the best offline method here: the sensor sits
   ``(lever_x_m, lever_z_m)`` from the rig's axis, so the accelerometer also
   measures the tangential and centripetal acceleration of the rotation,
   :math:`\dot\omega \times p + \omega \times (\omega \times p)`, which
-  the rate gyro gives (:func:`lever_compensated_acc_g`; the lab's 10-state
-  EKF removes modelled motion acceleration the same way). The compensated
-  accelerometer angle, plus the accelerometer's mounting angle on the rig
+  the rate gyro gives (:func:`~gaitwatch_lib.orientation.rig_pitch.lever_compensated_acc_g`;
+  the lab's 10-state EKF removes modelled motion acceleration the same way). The
+  compensated accelerometer angle, plus the accelerometer's mounting angle on the rig
   arm relative to the potentiometer's zero (``acc_mount_offset_deg``, one
   constant for the rig, about 1.6 deg), is the observation of the RTS
   smoother. Five constants, all physical: two noise levels, two lever-arm
@@ -68,19 +73,30 @@ so only the accelerometer noise and the bias walk are tuned.
 - ``vqf-offline-6d``: vqf's offline 6D filter (``tauAcc`` tuned);
   ``vqf-offline-6d-mount`` gets the same mounting-angle constant as ours
   (tuned with ``tauAcc``), so that the two are compared on equal terms.
-- :data:`LAB_METHODS`: the lab's KF and gated KF with ``(alpha, beta)``
-  optimised on each scored trial (optimistic by construction).
+- :data:`PER_TRIAL`: the lab's KF and gated KF with ``(alpha, beta)``
+  optimised on each scored trial from :data:`LAB_START` (optimistic by
+  construction).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import scipy.io
 
 from gaitwatch_lib.errors import CalibrationError, FileFormatError
+from gaitwatch_lib.orientation.methods import RIG, load_params, method as registered, names, tuned_methods
+from gaitwatch_lib.orientation.params import (PARAMS_DIR, GatedKalmanParams, LabGatedKalmanParams,
+    LeverSmootherParams, VqfParams)
+from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
+from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
+from gaitwatch_lib.orientation.pitch.lab import LAB_GATED_CALM, LAB_GATED_INTENSE, LAB_LEG_KF
+from gaitwatch_lib.orientation.rig_pitch import (RigSignals, rig_pitch_from_gravity_deg,  # the rig angle, here too
+    rig_pitch_from_quat_deg)
+from gaitwatch_lib.validation.metrics import rmse_deg
 
 #: Sampling rate of the Wagyromag recordings (Hz).
 WAGYROMAG_FS_HZ = 40.0
@@ -195,6 +211,21 @@ class WagyromagTrial:
     @property
     def n_samples(self) -> int:
         return int(self.time_s.shape[0])
+
+    @cached_property
+    def signals(self) -> RigSignals:
+        """The inputs of the rig methods (:class:`~gaitwatch_lib.orientation.rig_pitch.RigSignals`), made once.
+
+        The lab's X/Z-swapped accelerometer and the gyroscope in one frame
+        (:func:`imu_frame_signals`), the g of the calibration
+        (:data:`WAGYROMAG_GRAVITY_MS2`) and the lab's gating mask,
+        :func:`~gaitwatch_lib.orientation.pitch.intensity.fsd_intensity` on
+        ``|a|`` at :data:`WAGYROMAG_FSD_THRESHOLD_DB`.
+        """
+        gyro_dps, acc_g = imu_frame_signals(self)
+        mask = fsd_intensity(np.linalg.norm(acc_g, axis=1), WAGYROMAG_FSD_THRESHOLD_DB).mask
+        return RigSignals(fs_hz=self.fs_hz, pitch_rate_dps=self.pitch_rate_dps, acc_pitch_deg=self.acc_pitch_deg,
+                          gyro_dps=gyro_dps, acc_g=acc_g, gravity_ms2=WAGYROMAG_GRAVITY_MS2, intense=mask)
 
 
 def read_wagyromag_csv(path) -> WagyromagRaw:
@@ -426,65 +457,15 @@ def imu_frame_signals(trial: WagyromagTrial):
     as gravity-positive, the lab's sign (its pitch formula measures the angle
     from ``-X``). The data alone cannot tell the two signs apart: the
     kinematics are invariant under ``v -> -v``, and reversing the sign in
-    :func:`lever_compensated_acc_g` only reverses the fitted lever arm.
-    :func:`rig_pitch_from_quat_deg` turns a filter's quaternion back into
-    the rig angle.
+    :func:`~gaitwatch_lib.orientation.rig_pitch.lever_compensated_acc_g` only reverses
+    the fitted lever arm. :func:`~gaitwatch_lib.orientation.rig_pitch.rig_pitch_from_quat_deg`
+    turns a filter's quaternion back into the rig angle.
     """
     return trial.gyro_dps, trial.acc_g
 
 
-def rig_pitch_from_gravity_deg(vec) -> np.ndarray:
-    """Rig angle of an accelerometer (or estimated vertical) in the lab's axes.
-
-    Parameters
-    ----------
-    vec : array_like, shape (..., 3)
-        Vector in the lab's swapped axes (those of ``WagyromagTrial.acc_g``).
-
-    Returns
-    -------
-    ndarray, shape (...)
-        ``atan2(sqrt(v_y^2 + v_z^2), -v_x)`` in degrees, in [0, 180].
-    """
-    v = np.asarray(vec, dtype=float)
-    return np.degrees(np.arctan2(np.hypot(v[..., 1], v[..., 2]), -v[..., 0]))
-
-
-def rig_pitch_from_quat_deg(quat, nav_frame: str = "ned") -> np.ndarray:
-    """Rig angle of orientation quaternions estimated from :func:`imu_frame_signals`.
-
-    Parameters
-    ----------
-    quat : array_like, shape (n, 4)
-        Scalar-first unit quaternions, body to navigation.
-    nav_frame : {"ned", "enu"}, default "ned"
-        ``"ned"``: this project's z-down navigation frame, the filter fed
-        ``acc_g`` as gravity-positive (see :mod:`gaitwatch_lib.conventions`);
-        ``"enu"``: a z-up frame, the filter fed the specific force
-        ``-acc_g`` (vqf).
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        :func:`rig_pitch_from_gravity_deg` of the estimated direction of
-        gravity in the body frame, ``R.T @ [0, 0, 1]`` (ned) or
-        ``-R.T @ [0, 0, 1]`` (enu), i.e. of the accelerometer at rest.
-
-    Raises
-    ------
-    ValueError
-        For another ``nav_frame``.
-    """
-    from gaitwatch_lib.conventions import quat_to_matrix
-
-    if nav_frame not in ("ned", "enu"):
-        raise ValueError(f"nav_frame must be 'ned' or 'enu', got {nav_frame!r}")
-    down = quat_to_matrix(quat)[..., 2, :]
-    return rig_pitch_from_gravity_deg(down if nav_frame == "ned" else -down)
-
-
 # ---------------------------------------------------------------------------
-# pitch estimators on a trial, and their frozen parameters
+# the rig methods on a trial, where their tuning starts, and their frozen parameters
 # ---------------------------------------------------------------------------
 
 #: Standard deviation of the gyro's quantisation noise (deg/s): one count of
@@ -500,51 +481,45 @@ WAGYROMAG_FSD_THRESHOLD_DB = 6.0
 #: quantisation is not).
 WAGYROMAG_LEVER_CUTOFF_HZ = 6.0
 
-# FROZEN_PARAMS: produced by tune_parameters (gaitwatch_lib.tuning.search) on trials
-# 01-08 ONLY, by the command
-#     gaitwatch bench wagyromag ../shared/data/real/wagyromag --tune
-# (which prints them as JSON); trials 09-16 were never used. Do not edit by
-# hand: re-run the command and paste its output.
-FROZEN_PARAMS = {
-    "kf": {  # mean RMSE on 01-08: 2.958 deg
-        "acc_noise_deg": 8.051973941713245,
-        "bias_walk_dps_per_s": 0.5239949688056028,
-    },
-    "gated-kf": {  # mean RMSE on 01-08: 2.579 deg
-        "acc_noise_deg": 10.509815716081333,
-        "intense_acc_noise_deg": 36.77779152420638,
-        "bias_walk_dps_per_s": 0.7372803081234583,
-    },
-    "rts-smoother": {  # mean RMSE on 01-08: 1.749 deg
-        "acc_noise_deg": 14.422397658509892,
-        "bias_walk_dps_per_s": 0.16665317784630973,
-    },
-    "lever-rts-smoother": {  # mean RMSE on 01-08: 0.585 deg
-        "acc_noise_deg": 0.7111841678306268,
-        "bias_walk_dps_per_s": 0.31955871909128747,
-        "lever_x_m": 0.020152004314190335,
-        "lever_z_m": 0.3044914603135586,
-        "acc_mount_offset_deg": 1.5649968245852937,
-    },
-    "lever-rts-smoother-no-mount": {  # mean RMSE on 01-08: 1.457 deg
-        "acc_noise_deg": 4.454752952000932,
-        "bias_walk_dps_per_s": 0.6349361132594096,
-        "lever_x_m": 0.05383880110359386,
-        "lever_z_m": 0.4342110792698846,
-    },
-    "vqf-offline-6d": {  # mean RMSE on 01-08: 1.736 deg
-        "tau_acc_s": 0.7562998164371353,
-    },
-    "vqf-offline-6d-mount": {  # mean RMSE on 01-08: 0.708 deg
-        "tau_acc_s": 0.7198393805949007,
-        "acc_mount_offset_deg": 1.5850183585043522,
-    },
+
+def _kp(acc_noise_deg, bias_walk_dps_per_s):
+    return KalmanParams(gyro_noise_dps=WAGYROMAG_GYRO_NOISE_DPS, bias_walk_dps_per_s=bias_walk_dps_per_s,
+                        acc_noise_deg=acc_noise_deg)
+
+
+#: Where the tuning of each rig method with parameters starts (its fields not
+#: in the registry's ``tuned`` keep these values: the gyro noise, the cut-off,
+#: the absent mount angle of the ``-no-mount`` variant).
+TUNING_START = {
+    "kf": _kp(5.0, 0.1),
+    "gated-kf": GatedKalmanParams(gyro_noise_dps=WAGYROMAG_GYRO_NOISE_DPS, bias_walk_dps_per_s=0.1,
+                                  calm_acc_noise_deg=5.0, intense_acc_noise_deg=20.0),
+    "smoother": _kp(5.0, 0.1),
+    "lever-rts-smoother": LeverSmootherParams(_kp(5.0, 0.1), lever_x_m=0.05, lever_z_m=0.3, acc_mount_offset_deg=1.0,
+                                              cutoff_hz=WAGYROMAG_LEVER_CUTOFF_HZ),
+    "lever-rts-smoother-no-mount": LeverSmootherParams(_kp(5.0, 0.1), lever_x_m=0.05, lever_z_m=0.3,
+                                                       acc_mount_offset_deg=0.0, cutoff_hz=WAGYROMAG_LEVER_CUTOFF_HZ),
+    "vqf-offline-6d": VqfParams(tau_acc_s=3.0),
+    "vqf-offline-6d-mount": VqfParams(tau_acc_s=3.0, acc_mount_offset_deg=1.0),
 }
-
-
-def _rmse(estimate_deg, trial: WagyromagTrial, start: int = WAGYROMAG_SCORE_FROM) -> float:
-    e = np.asarray(estimate_deg)[start:] - trial.reference_pitch_deg[start:]
-    return float(np.sqrt(np.mean(e * e)))
+#: The lab's filters, optimised on each scored trial (docs/qualisys.md, "The lab's parameter optimisation"),
+#: from the lab's own values (docs/lab-orientation.md, "The lab's parameter values"); printed as
+#: ``NAME-optimised-per-trial``.
+LAB_START = {
+    "lab-kf": LAB_LEG_KF,
+    "lab-gated-kf": LabGatedKalmanParams(LAB_GATED_CALM.alpha, LAB_GATED_CALM.beta, LAB_GATED_INTENSE.alpha,
+                                         LAB_GATED_INTENSE.beta),
+}
+#: The methods optimised per trial (no frozen parameters).
+PER_TRIAL = tuple(LAB_START)
+#: The rig methods with frozen parameters (tuned on trials 01-08).
+TUNED = tuple(n for n in tuned_methods(RIG) if n not in PER_TRIAL)
+#: The file of the frozen parameters.
+WAGYROMAG_PARAMS_FILE = PARAMS_DIR / "wagyromag.toml"
+#: ``wagyromag.toml`` as read (its ``source`` names the training trials, the command and the date).
+WAGYROMAG_PARAMS = load_params(WAGYROMAG_PARAMS_FILE, RIG, TUNED)
+#: Method -> frozen parameter object, tuned on trials 01-08 ONLY (trials 09-16 never used).
+FROZEN_PARAMS = WAGYROMAG_PARAMS.params
 
 
 def score_rmse_deg(estimate_deg, trial: WagyromagTrial, start: int = WAGYROMAG_SCORE_FROM) -> float:
@@ -562,7 +537,8 @@ def score_rmse_deg(estimate_deg, trial: WagyromagTrial, start: int = WAGYROMAG_S
     -------
     float
         RMSE over samples ``start ...`` against the absolute reference, no
-        offset removed.
+        offset removed, NaN not skipped
+        (:func:`~gaitwatch_lib.validation.metrics.rmse_deg`).
 
     Raises
     ------
@@ -574,166 +550,26 @@ def score_rmse_deg(estimate_deg, trial: WagyromagTrial, start: int = WAGYROMAG_S
         raise ValueError(f"estimate_deg has shape {e.shape}, the trial {trial.name} {trial.reference_pitch_deg.shape}")
     if e.shape[0] <= start:
         raise ValueError(f"trial {trial.name} has {e.shape[0]} samples; scoring starts at {start}")
-    return _rmse(e, trial, start)
-
-
-_MASK_CACHE: dict = {}
+    return rmse_deg(e, trial.reference_pitch_deg, select=slice(start, None), finite_only=False)
 
 
 def intensity_mask(trial: WagyromagTrial) -> np.ndarray:
-    """The lab's Wagyromag gating mask: FSD on ``|a|`` at 6 dB, shape (n,) bool.
-
-    Cached per trial object (tuning evaluates it thousands of times); the
-    cache holds the trial itself, so an id is never reused while cached.
-    """
-    from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
-
-    hit = _MASK_CACHE.get(id(trial))
-    if hit is not None and hit[0] is trial:
-        return hit[1]
-    mask = fsd_intensity(np.linalg.norm(trial.acc_g, axis=1), WAGYROMAG_FSD_THRESHOLD_DB).mask
-    if len(_MASK_CACHE) > 64:
-        _MASK_CACHE.clear()
-    _MASK_CACHE[id(trial)] = (trial, mask)
-    return mask
+    """The lab's Wagyromag gating mask: FSD on ``|a|`` at 6 dB, shape (n,) bool (``trial.signals.intense``)."""
+    return trial.signals.intense
 
 
-def lever_compensated_acc_g(trial: WagyromagTrial, lever_x_m: float, lever_z_m: float) -> np.ndarray:
-    """Accelerometer of a trial with the rig's rotational acceleration removed, shape (n, 3), g.
-
-    The sensor turns about a fixed axis parallel to its Y axis at
-    ``(lever_x_m, lever_z_m)`` from it (lab axes, metres); see
-    :func:`gaitwatch_lib.orientation.pitch.kalman.lever_arm_acceleration_g` (the
-    accelerometer is gravity-positive in these axes).
-    """
-    from gaitwatch_lib.orientation.pitch.kalman import lever_arm_acceleration_g
-
-    return trial.acc_g + lever_arm_acceleration_g(trial.pitch_rate_dps, trial.fs_hz,
-                                                  (lever_x_m, lever_z_m), WAGYROMAG_LEVER_CUTOFF_HZ,
-                                                  WAGYROMAG_GRAVITY_MS2)
-
-
-def _kp(acc_noise_deg, bias_walk_dps_per_s):
-    from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
-
-    return KalmanParams(gyro_noise_dps=WAGYROMAG_GYRO_NOISE_DPS,
-                        bias_walk_dps_per_s=bias_walk_dps_per_s, acc_noise_deg=acc_noise_deg)
-
-
-def _m_acc(trial, p):
-    return trial.acc_pitch_deg
-
-
-def _m_gyro(trial, p):
-    from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
-
-    return integrate_trapezoid(trial.pitch_rate_dps, trial.fs_hz, trial.acc_pitch_deg[0])
-
-
-def _m_kf(trial, p):
-    from gaitwatch_lib.orientation.pitch.kalman import kalman_pitch
-
-    return kalman_pitch(trial.pitch_rate_dps, trial.acc_pitch_deg, trial.fs_hz,
-                        _kp(p["acc_noise_deg"], p["bias_walk_dps_per_s"])).pitch_deg
-
-
-def _m_gated(trial, p, smooth=False):
-    from gaitwatch_lib.orientation.pitch.kalman import gated_kalman_pitch
-
-    return gated_kalman_pitch(trial.pitch_rate_dps, trial.acc_pitch_deg, trial.fs_hz,
-                              intensity_mask(trial),
-                              calm=_kp(p["acc_noise_deg"], p["bias_walk_dps_per_s"]),
-                              intense_params=_kp(p["intense_acc_noise_deg"], p["bias_walk_dps_per_s"]),
-                              smooth=smooth).pitch_deg
-
-
-def _m_rts(trial, p):
-    from gaitwatch_lib.orientation.pitch.kalman import smooth_pitch
-
-    return smooth_pitch(trial.pitch_rate_dps, trial.acc_pitch_deg, trial.fs_hz,
-                        _kp(p["acc_noise_deg"], p["bias_walk_dps_per_s"])).pitch_deg
-
-
-def _m_lever_rts(trial, p):
-    from gaitwatch_lib.orientation.pitch.kalman import smooth_pitch
-
-    acc = lever_compensated_acc_g(trial, p["lever_x_m"], p["lever_z_m"])
-    z = rig_pitch_from_gravity_deg(acc) + p.get("acc_mount_offset_deg", 0.0)
-    return smooth_pitch(trial.pitch_rate_dps, z, trial.fs_hz,
-                        _kp(p["acc_noise_deg"], p["bias_walk_dps_per_s"])).pitch_deg
-
-
-def _m_vqf(trial, p):
-    import vqf
-
-    from gaitwatch_lib.conventions import specific_force_from_gravity_positive
-
-    gyro, acc_g = imu_frame_signals(trial)
-    gyr = np.ascontiguousarray(np.radians(gyro))
-    # vqf: rad/s, specific force in m/s^2, z-up (ENU) navigation frame
-    acc = np.ascontiguousarray(specific_force_from_gravity_positive(acc_g) * WAGYROMAG_GRAVITY_MS2)
-    out = vqf.offlineVQF(gyr, acc, None, 1.0 / trial.fs_hz, {"tauAcc": float(p["tau_acc_s"])})
-    # a mounting offset of the accelerometer about the rig axis shifts the
-    # rig angle by the same amount: added to the output
-    return rig_pitch_from_quat_deg(out["quat6D"], "enu") + p.get("acc_mount_offset_deg", 0.0)
-
-
-def _m_lab_kf(trial, p):
-    from gaitwatch_lib.orientation.pitch.kalman import lab_kalman_pitch
-
-    return lab_kalman_pitch(trial.pitch_rate_dps, trial.acc_pitch_deg, trial.fs_hz,
-                            p["alpha"], p["beta"]).pitch_deg
-
-
-def _m_lab_gated(trial, p):
-    from gaitwatch_lib.orientation.pitch.kalman import lab_gated_kalman_pitch
-
-    return lab_gated_kalman_pitch(trial.pitch_rate_dps, trial.acc_pitch_deg, trial.fs_hz,
-                                  intensity_mask(trial), (p["alpha_calm"], p["beta_calm"]),
-                                  (p["alpha_intense"], p["beta_intense"])).pitch_deg
-
-
-#: Estimators on a trial: name -> (function(trial, params) -> pitch_deg (n,),
-#: initial parameters for tuning, names tuned linearly rather than in log space).
-METHODS = {
-    "acc-only": (_m_acc, {}, ()),
-    "gyro-integration": (_m_gyro, {}, ()),
-    "kf": (_m_kf, {"acc_noise_deg": 5.0, "bias_walk_dps_per_s": 0.1}, ()),
-    "gated-kf": (_m_gated, {"acc_noise_deg": 5.0, "intense_acc_noise_deg": 20.0,
-                            "bias_walk_dps_per_s": 0.1}, ()),
-    "rts-smoother": (_m_rts, {"acc_noise_deg": 5.0, "bias_walk_dps_per_s": 0.1}, ()),
-    "lever-rts-smoother": (_m_lever_rts, {"acc_noise_deg": 5.0, "bias_walk_dps_per_s": 0.1,
-                                          "lever_x_m": 0.05, "lever_z_m": 0.3,
-                                          "acc_mount_offset_deg": 1.0},
-                           ("lever_x_m", "lever_z_m", "acc_mount_offset_deg")),
-    "lever-rts-smoother-no-mount": (_m_lever_rts, {"acc_noise_deg": 5.0, "bias_walk_dps_per_s": 0.1,
-                                                   "lever_x_m": 0.05, "lever_z_m": 0.3},
-                                    ("lever_x_m", "lever_z_m")),
-    "vqf-offline-6d": (_m_vqf, {"tau_acc_s": 3.0}, ()),
-    "vqf-offline-6d-mount": (_m_vqf, {"tau_acc_s": 3.0, "acc_mount_offset_deg": 1.0},
-                             ("acc_mount_offset_deg",)),
-}
-#: The lab's filters, optimised on each scored trial (reference facts section 6).
-LAB_METHODS = {
-    "lab-kf-optimised-per-trial": (_m_lab_kf, {"alpha": 1000.0, "beta": 0.001}, ()),
-    "lab-gated-kf-optimised-per-trial": (_m_lab_gated, {"alpha_calm": 100.0, "beta_calm": 0.001,
-                                                        "alpha_intense": 10000.0,
-                                                        "beta_intense": 1e-5}, ()),
-}
-
-
-def estimate_pitch(trial: WagyromagTrial, method: str, params: dict | None = None) -> np.ndarray:
-    """Rig angle of a trial by one of :data:`METHODS` or :data:`LAB_METHODS`.
+def estimate_pitch(trial: WagyromagTrial, method: str, params=None) -> np.ndarray:
+    """Rig angle of a trial by one of the registry's rig methods.
 
     Parameters
     ----------
     trial : WagyromagTrial
     method : str
-        A key of :data:`METHODS` (see the module docstring) or of
-        :data:`LAB_METHODS`.
-    params : dict, optional
-        Parameters; default :data:`FROZEN_PARAMS` of the method (tuned on
-        trials 01-08). Required for the lab's methods.
+        A rig method of :mod:`gaitwatch_lib.orientation.methods` (see the
+        module docstring).
+    params : parameter object, optional
+        Of the method's class; default its :data:`FROZEN_PARAMS` (tuned on
+        trials 01-08). Required for the lab's methods (:data:`PER_TRIAL`).
 
     Returns
     -------
@@ -746,20 +582,21 @@ def estimate_pitch(trial: WagyromagTrial, method: str, params: dict | None = Non
     KeyError
         Unknown method (listing the known ones).
     ValueError
-        Missing parameters.
+        Missing parameters, or parameters of another class.
     """
-    table = {**METHODS, **LAB_METHODS}
-    if method not in table:
-        raise KeyError(f"unknown method {method!r}; known: {sorted(table)}")
-    fn, initial, _lin = table[method]
+    m = registered(method, RIG)
+    if m.params_class is None:
+        m.check_params(params)
+        return m.function(trial.signals)
     if params is None:
-        if method in LAB_METHODS:
+        if method in PER_TRIAL:
             raise ValueError(f"{method} needs params (it is optimised per trial)")
-        params = FROZEN_PARAMS.get(method, {} if not initial else None)
-        if params is None:
-            raise ValueError(f"no frozen parameters for {method}; run the tuning "
-                             f"(gaitwatch bench wagyromag DIR --tune)")
-    missing = set(initial) - set(params)
-    if missing:
-        raise ValueError(f"{method}: params lack {sorted(missing)}")
-    return fn(trial, params)
+        if method not in FROZEN_PARAMS:
+            raise ValueError(f"no frozen parameters for {method} in {WAGYROMAG_PARAMS_FILE}; run the tuning "
+                             f"(gaitwatch bench wagyromag DIR --tune --write)")
+        params = FROZEN_PARAMS[method]
+    return m.function(trial.signals, m.check_params(params))
+
+
+#: The rig methods, in the order the benchmark prints them.
+METHODS = names(RIG)

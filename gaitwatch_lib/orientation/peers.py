@@ -34,36 +34,23 @@ above the horizontal plane, is the same in both frames:
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2, quat_multiply, specific_force_from_gravity_positive
 
 #: Quaternion of the half turn about x that maps vqf's z-up navigation frame onto ours (z down).
 Q_ZUP_TO_ZDOWN = np.array([0.0, 1.0, 0.0, 0.0])
 
 
-def _check_inputs(gyro_rps, acc_g, fs_hz, mag):
-    gyr = np.ascontiguousarray(gyro_rps, dtype=float)
-    acc = np.ascontiguousarray(acc_g, dtype=float)
-    if gyr.ndim != 2 or gyr.shape[1] != 3:
-        raise ValueError(f"gyro_rps must have shape (n, 3), got {gyr.shape}")
-    if acc.ndim != 2 or acc.shape[1] != 3:
-        raise ValueError(f"acc_g must have shape (n, 3), got {acc.shape}")
-    if acc.shape[0] != gyr.shape[0]:
-        raise ValueError(
-            f"acc_g has {acc.shape[0]} samples but gyro_rps has {gyr.shape[0]}: lengths must match")
-    fs = float(fs_hz)
-    if not np.isfinite(fs) or fs <= 0:
-        raise ValueError(f"fs_hz must be a positive finite sampling rate in Hz, got {fs_hz!r}")
-    if gyr.shape[0] < 2:
-        raise ValueError(f"vqf needs at least 2 samples, got {gyr.shape[0]}")
-    m = None
-    if mag is not None:
-        m = np.ascontiguousarray(mag, dtype=float)
-        if m.shape != gyr.shape:
-            raise ValueError(f"mag must have the shape of gyro_rps {gyr.shape}, got {m.shape}")
+def _inputs(gyro_rps, acc_g, fs_hz, mag):
+    """The arrays as C-contiguous float64 and the rate, checked by :mod:`gaitwatch_lib._checks`."""
+    gyr = _checks.array_n3("gyro_rps", gyro_rps)
+    acc = _checks.array_n3("acc_g", acc_g)
+    m = None if mag is None else _checks.array_n3("mag", mag)
+    _checks.same_length(gyro_rps=gyr, acc_g=acc, mag=m)
+    fs = _checks.sampling_rate(fs_hz)
+    _checks.min_samples("gyro_rps", gyr, 2)
     return gyr, acc, fs, m
 
 
@@ -104,7 +91,8 @@ def vqf_to_project_quat(q_vqf):
     return quat_multiply(Q_ZUP_TO_ZDOWN, np.asarray(q_vqf, dtype=float))
 
 
-def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, **vqf_params):
+def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, *, gravity_ms2: float = STANDARD_GRAVITY_MS2,
+                    nav_frame: str = "ned", **vqf_params):
     """Orientation from vqf, in the project's convention.
 
     Parameters
@@ -121,6 +109,14 @@ def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, **vqf_params
     offline : bool, default True
         ``True``: :func:`vqf.offlineVQF` (acausal, uses the whole recording).
         ``False``: the causal :class:`vqf.VQF` run over the batch.
+    gravity_ms2 : float, default 9.80665
+        The g that ``acc_g`` is expressed in (m/s^2): vqf gets
+        ``-gravity_ms2 * acc_g``. A data set calibrated with another g (the
+        Wagyromag rig: 9.797024) passes its own.
+    nav_frame : {"ned", "enu"}, default "ned"
+        ``"ned"``: the project's z-down frame (the conversion below);
+        ``"enu"``: vqf's own z-up quaternions, unconverted (the Wagyromag
+        rig's angle is read from those, as the lab's comparison always did).
     **vqf_params
         vqf parameters (``tauAcc``, ``restThGyr``, ...: see vqf's
         ``VQFParams``), default vqf's own defaults.
@@ -128,8 +124,14 @@ def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, **vqf_params
     Returns
     -------
     ndarray, shape (n, 4)
-        Quaternions body -> navigation (z down), the 9D ones when ``mag`` is
-        given, else the 6D ones.
+        Quaternions body -> navigation (z down; z up with ``nav_frame="enu"``),
+        the 9D ones when ``mag`` is given, else the 6D ones.
+
+    Raises
+    ------
+    ValueError
+        Arrays of the wrong shape or length (fewer than 2 samples), a bad
+        ``fs_hz``, ``gravity_ms2`` or ``nav_frame`` (naming the argument).
 
     Notes
     -----
@@ -148,17 +150,21 @@ def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, **vqf_params
     >>> print(round(float(quat_pitch_deg(q[-1])), 3))
     30.0
     """
-    gyr, acc, fs, m = _check_inputs(gyro_rps, acc_g, fs_hz, mag)
-    import vqf
+    gyr, acc, fs, m = _inputs(gyro_rps, acc_g, fs_hz, mag)
+    g = _checks.positive("gravity_ms2", gravity_ms2)
+    if nav_frame not in ("ned", "enu"):
+        raise ValueError(f"nav_frame must be 'ned' or 'enu', got {nav_frame!r}")
+    import vqf  # the peer's C++ extension (0.1 s to load), loaded when first used
 
-    f_ms2 = specific_force_from_gravity_positive(acc) * STANDARD_GRAVITY_MS2
+    f_ms2 = specific_force_from_gravity_positive(acc) * g
     gyr, f_ms2, m = _nan_to_vqf(gyr, f_ms2, m)
     if offline:
         out = vqf.offlineVQF(gyr, f_ms2, m, 1.0 / fs, dict(vqf_params) or None)
     else:
         filt = vqf.VQF(1.0 / fs, **vqf_params)
         out = filt.updateBatch(gyr, f_ms2, m)
-    return vqf_to_project_quat(out["quat9D"] if m is not None else out["quat6D"])
+    q = out["quat9D"] if m is not None else out["quat6D"]
+    return q if nav_frame == "enu" else vqf_to_project_quat(q)
 
 
 def vqf_batch(gyro_rps, acc_g, fs_hz, mag=None, **vqf_params):
@@ -180,9 +186,3 @@ def vqf_batch(gyro_rps, acc_g, fs_hz, mag=None, **vqf_params):
     """
     return vqf_orientation(gyro_rps, acc_g, fs_hz, mag=mag, offline=False, **vqf_params)
 
-
-#: vqf peers with default parameters: name -> function(gyro_rps, acc_g, fs_hz) -> quaternions (n, 4).
-VQF_FILTERS = {
-    "vqf-offline-6d": functools.partial(vqf_orientation, offline=True),
-    "vqf-online-6d": functools.partial(vqf_orientation, offline=False),
-}

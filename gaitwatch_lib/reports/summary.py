@@ -26,7 +26,7 @@ import numpy as np
 from gaitwatch_lib.atomic import atomic_path, write_text_atomic
 from gaitwatch_lib.figures import SEGMENT_TITLES, new_figure, save_figure
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
-from gaitwatch_lib.tuning.legs import leave_one_out, method_kwargs, optimise_each
+from gaitwatch_lib.tuning.legs import leave_one_out, optimise_each
 from gaitwatch_lib.validation.metrics import agreement, static_offset_deg
 from gaitwatch_lib.validation.trial import SEGMENTS, validate_trial
 from gaitwatch_lib.validation.figures import METHOD_COLORS, SEGMENT_ORDER, plot_all_segments
@@ -77,11 +77,10 @@ def _rows_for(tv, method, est_by_seg, extra=None):
     return rows
 
 
-def _retuned(tv, method, flat):
+def _retuned(tv, method, params):
     out = {}
-    kwargs = method_kwargs(method, flat)
     for seg, sv in tv.segments.items():
-        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, **kwargs)
+        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params)
         try:
             est = est - static_offset_deg(est, sv.reference_deg, tv.quiet)
         except ValueError:

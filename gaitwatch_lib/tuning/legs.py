@@ -1,122 +1,107 @@
 """Choosing the leg methods' parameters honestly: on training trials, scored on others.
 
 Three ways, all on :class:`~gaitwatch_lib.validation.trial.TrialValidation` results
-(their calibrated inputs and synchronised Qualisys reference):
+(their calibrated inputs and synchronised Qualisys reference), for any leg
+method of the registry with fields to tune (:data:`TUNABLE`; what is tuned,
+within which bounds, is stated there: :mod:`gaitwatch_lib.orientation.methods`):
 
 - :func:`tune` - one parameter set for a set of training trials (the frozen
-  defaults of :mod:`gaitwatch_lib.orientation.leg_pitch` come from this, run on a
-  simulated *training* study of another seed: ``python -m
-  gaitwatch_lib.tuning.legs`` prints them);
+  defaults of :mod:`gaitwatch_lib.orientation.leg_pitch`, ``gaitwatch_lib/params/legs.toml``,
+  come from this, run on a simulated *training* study of another seed by
+  ``gaitwatch tune legs``);
 - :func:`leave_one_out` - for each trial, parameters tuned on the *other*
   subjects (or, in a one-subject study, the other trials), scored on it;
 - :func:`optimise_each` - the lab's way (``param_optimization.m``): tuned on
   the very trial that is scored; optimistic, labelled as such.
 
-The objective is the mean RMSE (degrees) over a trial's segments against
-Qualisys after the static alignment, as the reports score it.
+Every search starts from the frozen parameters
+(:data:`~gaitwatch_lib.orientation.leg_pitch.FROZEN_PARAMS`). The 2-state
+filters' results depend only on the ratios of their noise parameters, so the
+gyro noise is held at its physical (data-sheet) value and the others are
+tuned. The objective is the mean RMSE (degrees) over a trial's segments
+against Qualisys after the static alignment, as the reports score it
+(:func:`trial_score`).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 import tempfile
-from dataclasses import replace
 
 import numpy as np
 
-from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
-from gaitwatch_lib.orientation.leg_pitch import (LEG_GATED_CALM, LEG_GATED_INTENSE, LEG_INERTIAL_TAU_S, LEG_KF,
-    LEG_SMOOTHER, SmootherParams, leg_pitch)
-from gaitwatch_lib.tuning.search import optimise_per_trial, tune_parameters
+from gaitwatch_lib.device.profile import default_profile
+from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, leg_pitch
+from gaitwatch_lib.orientation.methods import LEG, method as registered, tuned_methods
+from gaitwatch_lib.simulate.study import simulate_study
+from gaitwatch_lib.tuning.search import TuningResult, optimise_method_per_trial, tune_method, tuned_params_text
+from gaitwatch_lib.validation.metrics import rmse_deg
+from gaitwatch_lib.validation.trial import validate_trial
 
-TUNABLE = ("kf", "gated-kf", "smoother", "inertial")
-
-#: The filters' results depend only on the ratios of their noise parameters, so one
-#: of them is held at its physical (data-sheet) value and the others are tuned.
-FIXED = ("gyro_noise_dps",)
-
-#: Physical bounds of the search: a filter that trusts the accelerometer less than this is a
-#: gyro integrator in disguise, which only looks good on short trials.
-BOUNDS = {
-    "bias_walk_dps_per_s": (1e-4, 1.0),
-    "acc_noise_deg": (0.5, 60.0),
-    "calm_acc_noise_deg": (0.5, 60.0),
-    "intense_acc_noise_deg": (0.5, 180.0),
-    "norm_gain_deg_per_g": (0.0, 200.0),
-    "rate_gain_deg_per_dps": (0.0, 1.0),
-    "tau_s": (0.3, 30.0),
-}
+#: The leg methods with parameters to tune, in registry order.
+TUNABLE = tuned_methods(LEG)
 
 
-def initial_params(method: str) -> dict:
-    """The frozen defaults of ``method`` as a flat dict of physical parameters."""
-    if method == "kf":
-        return dict(gyro_noise_dps=LEG_KF.gyro_noise_dps, bias_walk_dps_per_s=LEG_KF.bias_walk_dps_per_s,
-                    acc_noise_deg=LEG_KF.acc_noise_deg)
-    if method == "gated-kf":
-        return dict(gyro_noise_dps=LEG_GATED_CALM.gyro_noise_dps, bias_walk_dps_per_s=LEG_GATED_CALM.bias_walk_dps_per_s,
-                    calm_acc_noise_deg=LEG_GATED_CALM.acc_noise_deg, intense_acc_noise_deg=LEG_GATED_INTENSE.acc_noise_deg)
-    if method == "smoother":
-        k = LEG_SMOOTHER.kalman
-        return dict(gyro_noise_dps=k.gyro_noise_dps, bias_walk_dps_per_s=k.bias_walk_dps_per_s,
-                    acc_noise_deg=k.acc_noise_deg, norm_gain_deg_per_g=LEG_SMOOTHER.norm_gain_deg_per_g,
-                    rate_gain_deg_per_dps=LEG_SMOOTHER.rate_gain_deg_per_dps)
-    if method == "inertial":
-        return dict(tau_s=LEG_INERTIAL_TAU_S)
-    raise ValueError(f"method={method!r}: tunable methods are {TUNABLE}")
+def _method(name: str):
+    if name not in TUNABLE:
+        raise ValueError(f"method={name!r}: tunable methods are {TUNABLE}")
+    return registered(name, LEG)
 
 
-def method_kwargs(method: str, flat: dict) -> dict:
-    """Flat physical parameters -> the keyword arguments of the :mod:`leg_pitch` function."""
-    if method == "kf":
-        return {"params": KalmanParams(**flat)}
-    if method == "gated-kf":
-        g, b = flat["gyro_noise_dps"], flat["bias_walk_dps_per_s"]
-        return {"calm": KalmanParams(g, b, flat["calm_acc_noise_deg"]),
-                "intense": KalmanParams(g, b, flat["intense_acc_noise_deg"])}
-    if method == "smoother":
-        return {"params": SmootherParams(KalmanParams(flat["gyro_noise_dps"], flat["bias_walk_dps_per_s"],
-                                                      flat["acc_noise_deg"]),
-                                         flat["norm_gain_deg_per_g"], flat["rate_gain_deg_per_dps"])}
-    if method == "inertial":
-        return {"tau_s": flat["tau_s"]}
-    raise ValueError(f"method={method!r}: tunable methods are {TUNABLE}")
+def trial_score(tv, method: str, params=None) -> float:
+    """Mean over segments of the RMSE against Qualisys (deg) of ``method`` with ``params``.
 
+    Parameters
+    ----------
+    tv : TrialValidation
+        Its segments' inputs and synchronised reference, and its quiet standing.
+    method : str
+        A leg method.
+    params : parameter object, optional
+        Of the method's class; default its frozen parameters.
 
-def trial_score(tv, method: str, flat: dict) -> float:
-    """Mean over segments of the RMSE against Qualisys (deg) of ``method`` with ``flat`` parameters."""
-    kwargs = method_kwargs(method, flat)
+    Returns
+    -------
+    float
+        Mean of the segments' RMSE after the static alignment (the mean
+        difference over ``tv.quiet`` removed, as
+        :func:`~gaitwatch_lib.validation.metrics.static_offset_deg` computes
+        it; :func:`~gaitwatch_lib.validation.metrics.rmse_deg`); NaN if no
+        segment has a sample to score.
+    """
     scores = []
     for sv in tv.segments.values():
-        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, **kwargs)
-        d = est - sv.reference_deg
-        q = d[tv.quiet]
-        q = q[np.isfinite(q)]
-        d = d[np.isfinite(d)]
-        if d.size:  # RMSE after the static alignment, as metrics.agreement / static_offset_deg compute it
-            scores.append(float(np.sqrt(np.mean((d - (q.mean() if q.size else 0.0)) ** 2))))
+        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params)
+        try:
+            scores.append(rmse_deg(est, sv.reference_deg, offset_from=tv.quiet))
+        except ValueError:  # no finite sample in this segment
+            continue
     return float(np.mean(scores)) if scores else float("nan")
 
 
-def _split(method, initial):
-    full = dict(initial or initial_params(method))
-    fixed = {k: v for k, v in full.items() if k in FIXED}
-    free = {k: v for k, v in full.items() if k not in FIXED}
-    return fixed, free
+def tune(method: str, validations, start=None, max_evaluations: int = 400) -> tuple:
+    """One parameter set for all ``validations``.
 
+    Parameters
+    ----------
+    method : str
+        One of :data:`TUNABLE`.
+    validations : iterable of TrialValidation
+        The training trials.
+    start : parameter object, optional
+        Where the search starts; default the method's frozen parameters.
+    max_evaluations : int, default 400
 
-def tune(method: str, validations, initial: dict | None = None, max_evaluations: int = 400):
-    """One parameter set for all ``validations`` (a :class:`~gaitwatch_lib.tuning.search.TuningResult`).
-
-    The parameters in :data:`FIXED` keep their values (only ratios act);
-    ``result.params`` holds all of them.
+    Returns
+    -------
+    params : parameter object
+        The tuned parameters (the held gyro noise unchanged).
+    result : TuningResult
+        Its ``params`` hold the tuned fields only.
     """
-    fixed, free = _split(method, initial)
-    res = tune_parameters(lambda tv, p: trial_score(tv, method, {**fixed, **p}), list(validations), free,
-                          bounds={k: v for k, v in BOUNDS.items() if k in free}, max_evaluations=max_evaluations)
-    return replace(res, params={**fixed, **res.params})
+    m = _method(method)
+    return tune_method(m, FROZEN_PARAMS[method] if start is None else start,
+                       lambda tv, p: trial_score(tv, method, p), list(validations),
+                       max_evaluations=max_evaluations)
 
 
 def leave_one_out(method: str, validations, max_evaluations: int = 400) -> list[dict]:
@@ -125,6 +110,12 @@ def leave_one_out(method: str, validations, max_evaluations: int = 400) -> list[
     Folds are the subjects when the study has several (leave one subject out:
     no data of the scored subject in the training set), else the single trials
     (leave one trial out). Each fold is tuned once.
+
+    Returns
+    -------
+    list of dict
+        Per trial: ``trial``, ``fold``, ``params`` (parameter object),
+        ``rmse_deg``.
     """
     vals = list(validations)
     subjects = {tv.subject for tv in vals}
@@ -135,48 +126,71 @@ def leave_one_out(method: str, validations, max_evaluations: int = 400) -> list[
     params = {}
     for f in folds:
         train = [tv for tv in vals if key(tv) != f]
-        params[f] = dict(tune(method, train, max_evaluations=max_evaluations).params)
+        params[f] = tune(method, train, max_evaluations=max_evaluations)[0]
     return [{"trial": tv.trial_id, "fold": key(tv), "params": params[key(tv)],
              "rmse_deg": trial_score(tv, method, params[key(tv)])} for tv in vals]
 
 
 def optimise_each(method: str, validations, max_evaluations: int = 400) -> list[dict]:
-    """The lab's way: parameters optimised on each trial itself (optimistic)."""
+    """The lab's way: parameters optimised on each trial itself (optimistic; unbounded, in log space).
+
+    Returns
+    -------
+    list of dict
+        Per trial: ``trial``, ``params`` (parameter object), ``rmse_deg``.
+    """
+    m = _method(method)
     out = []
     for tv in validations:
-        fixed, free = _split(method, None)
-        res = optimise_per_trial(lambda t, p: trial_score(t, method, {**fixed, **p}), tv, free,
-                                 max_evaluations=max_evaluations)  # unbounded, as the lab's (in log space)
-        params = {**fixed, **res.params}
+        params, _res = optimise_method_per_trial(m, FROZEN_PARAMS[method], lambda t, p: trial_score(t, method, p),
+                                                 tv, max_evaluations=max_evaluations)
         out.append({"trial": tv.trial_id, "params": params, "rmse_deg": trial_score(tv, method, params)})
     return out
 
 
-def main(argv=None) -> int:
-    """Tune the leg methods on a simulated training study of another seed and print the parameters."""
-    from gaitwatch_lib.device.profile import default_profile
-    from gaitwatch_lib.simulate import simulate_study
-    from gaitwatch_lib.validation.trial import validate_trial
+def training_validations(seed: int = 1, trials_per_experiment: int = 2) -> list:
+    """The validated trials of a simulated TRAINING study (written to a temporary folder, then removed).
 
-    parser = argparse.ArgumentParser(prog="python -m gaitwatch_lib.tuning.legs", description=main.__doc__)
-    parser.add_argument("--seed", type=int, default=1, help="training study seed (default 1; the default study is 20131210)")
-    parser.add_argument("--trials-per-experiment", type=int, default=2)
-    parser.add_argument("--max-evaluations", type=int, default=400)
-    parser.add_argument("--methods", default=",".join(TUNABLE), help=f"comma-separated, of {TUNABLE}")
-    args = parser.parse_args(argv)
+    Parameters
+    ----------
+    seed : int, default 1
+        The study's seed (never the default study's, 20131210: its trials are
+        the ones the reports score).
+    trials_per_experiment : int, default 2
+
+    Returns
+    -------
+    list of TrialValidation
+        Those with segments, validated with the default profile and without
+        the truth (only the reference is used).
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        st = simulate_study(tmp, seed=args.seed, trials_per_experiment=args.trials_per_experiment)
+        st = simulate_study(tmp, seed=seed, trials_per_experiment=trials_per_experiment)
         prof = default_profile()
         vals = [validate_trial(t, prof, ["acc"], with_truth=False) for t in st.trials]
-    vals = [v for v in vals if v.segments]
-    for method in args.methods.split(","):
-        before = float(np.mean([trial_score(v, method, initial_params(method)) for v in vals]))
-        res = tune(method, vals, max_evaluations=args.max_evaluations)
-        print(json.dumps({"method": method, "training_seed": args.seed, "trials": len(vals),
-                          "rmse_frozen_deg": round(before, 3), "rmse_tuned_deg": round(float(res.mean), 3),
-                          "params": {k: float(f"{v:.4g}") for k, v in res.params.items()}}), flush=True)
-    return 0
+    return [v for v in vals if v.segments]
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def params_file(tuned: dict, scores: dict, seed: int, trials_per_experiment: int, n_trials: int, command: str,
+                date: str | None = None) -> str:
+    """The text of ``legs.toml`` from :func:`tune`'s results (every method of :data:`TUNABLE`).
+
+    ``tuned``: method -> parameter object; ``scores``: method -> mean RMSE
+    on the training trials; ``seed``, ``trials_per_experiment``, ``n_trials``:
+    the training study (:func:`training_validations`); the rest as
+    :func:`~gaitwatch_lib.tuning.search.tuned_params_text`.
+    """
+    training = (f"simulated TRAINING study of seed {seed} (gaitwatch_lib.simulate.simulate_study, "
+                f"{trials_per_experiment} trials per experiment: {n_trials} trials), validated without "
+                "its truth; never the default study (seed 20131210) nor any trial the reports score")
+    comment = ("Frozen parameters of the leg pitch methods (gaitwatch_lib.orientation.leg_pitch), read when the\n"
+               "library is imported. Tuned on simulated training data only (see [source]) by\n"
+               "gaitwatch_lib.tuning.legs.tune; the gyro noise of the 2-state filters is held, the search bounded\n"
+               "to physical values (gaitwatch_lib.orientation.methods). training_mean_rmse_deg: each method's\n"
+               "mean RMSE over the training trials. Do not edit by hand: re-run the command (add --overwrite\n"
+               "to replace this file).")
+    return tuned_params_text("legs", training, command, tuned, scores, TUNABLE, comment, date)
+
+
+__all__ = ["TUNABLE", "TuningResult", "trial_score", "tune", "leave_one_out", "optimise_each", "training_validations",
+           "params_file"]

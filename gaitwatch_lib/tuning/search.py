@@ -4,11 +4,12 @@ Two ways to choose a method's parameters, kept apart on purpose:
 
 - :func:`tune_parameters`: parameters chosen on a SET of training trials
   (minimise the mean RMSE over them) and then frozen for any other trial.
-  Every default the library ships for the Wagyromag benchmark
-  (:data:`gaitwatch_lib.datasets.wagyromag.FROZEN_PARAMS`) was produced by this
-  function on trials 01-08 only, by the command
-  ``gaitwatch bench wagyromag ../shared/data/real/wagyromag --tune``
-  (see :mod:`gaitwatch_lib.benchmarks.wagyromag`).
+  Every tuned default the library ships (``gaitwatch_lib/params/*.toml``:
+  :data:`gaitwatch_lib.datasets.wagyromag.FROZEN_PARAMS`, tuned on trials
+  01-08 of the Wagyromag rig by ``gaitwatch bench wagyromag DIR --tune
+  --write``; :data:`gaitwatch_lib.orientation.leg_pitch.FROZEN_PARAMS`, on a
+  simulated training study by ``gaitwatch tune legs --write``) was produced
+  by this function.
 - :func:`optimise_per_trial`: the lab's way (``param_optimization.m``,
   reference facts section 5): parameters optimised on the very trial that
   is scored. Its RMSE is an optimistic bound, not a validation result, and
@@ -18,16 +19,28 @@ Both use the Nelder-Mead simplex (scipy), deterministic for a given start,
 in log-parameter space for parameters that must stay positive (variances,
 noise levels), so that no negative variance can occur (the lab's version had
 no bounds, and negative variances happened).
+
+:func:`tune_method` and :func:`optimise_method_per_trial` run them on a
+method of the registry (:mod:`gaitwatch_lib.orientation.methods`): its
+parameter object is flattened into named numbers
+(:func:`~gaitwatch_lib.orientation.params.flatten`), the registry's
+``tuned`` fields are searched (``linear`` ones linearly, within ``bounds``),
+and the object is rebuilt for every evaluation; no method needs code of its
+own here.
 """
 
 from __future__ import annotations
 
+import datetime
 import math
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import scipy.optimize
+
+from gaitwatch_lib.orientation.methods import Method
+from gaitwatch_lib.orientation.params import flatten, params_file_text, rebuild
 
 
 @dataclass(frozen=True)
@@ -236,3 +249,108 @@ def optimise_per_trial(objective: Callable, trial, initial: Mapping, *, log_para
     s = float(objective(trial, p))
     return TuningResult(params=p, per_trial=(s,), mean=s, n_evaluations=int(r.nfev),
                         converged=bool(r.success))
+
+
+def _free(method: Method, start):
+    if method.params_class is None or not method.tuned:
+        raise ValueError(f"method {method.name!r} has no parameters to tune")
+    flat = flatten(method.check_params(start))
+    return flat, {k: flat[k] for k in method.tuned}
+
+
+def tune_method(method: Method, start, objective: Callable, trials: Sequence, *,
+                max_evaluations: int = 2000) -> tuple:
+    """:func:`tune_parameters` on a registered method: its ``tuned`` fields, from ``start``.
+
+    Parameters
+    ----------
+    method : Method
+        From :mod:`gaitwatch_lib.orientation.methods`; its ``tuned`` fields
+        are searched in that order, ``linear`` ones linearly, the others in
+        log space, within its ``bounds``.
+    start : parameter object
+        Of ``method.params_class``: the initial values; its other fields are
+        kept.
+    objective : callable ``objective(trial, params) -> float``
+        Score of one trial with a parameter object (lower is better).
+    trials : sequence
+        The training trials.
+    max_evaluations : int, default 2000
+        As :func:`tune_parameters`.
+
+    Returns
+    -------
+    params : parameter object
+        ``start`` with the tuned fields set to the result.
+    result : TuningResult
+        ``result.params`` holds the tuned fields only.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.orientation.methods import RIG, method
+    >>> from gaitwatch_lib.orientation.params import VqfParams
+    >>> target = 1.5
+    >>> p, res = tune_method(method("vqf-offline-6d-mount", RIG), VqfParams(3.0, 1.0),
+    ...                      lambda t, q: (q.acc_mount_offset_deg - target) ** 2 + np.log(q.tau_acc_s) ** 2, [None])
+    >>> print(round(p.acc_mount_offset_deg, 2), round(p.tau_acc_s, 2))
+    1.5 1.0
+    """
+    flat, free = _free(method, start)
+    cls = method.params_class
+    res = tune_parameters(lambda t, p: objective(t, rebuild(cls, {**flat, **p})), trials, free,
+                          log_params=[k for k in free if k not in method.linear],
+                          bounds={k: v for k, v in method.bounds.items() if k in free},
+                          max_evaluations=max_evaluations)
+    return rebuild(cls, {**flat, **res.params}), res
+
+
+def optimise_method_per_trial(method: Method, start, objective: Callable, trial, *,
+                              max_evaluations: int = 5000) -> tuple:
+    """:func:`optimise_per_trial` on a registered method (the lab's way: unbounded, on the scored trial).
+
+    Parameters and results as :func:`tune_method` (the method's ``bounds``
+    are not applied: the lab's optimisation had none), for the one ``trial``.
+    """
+    flat, free = _free(method, start)
+    cls = method.params_class
+    res = optimise_per_trial(lambda t, p: objective(t, rebuild(cls, {**flat, **p})), trial, free,
+                             log_params=[k for k in free if k not in method.linear],
+                             max_evaluations=max_evaluations)
+    return rebuild(cls, {**flat, **res.params}), res
+
+
+def tuned_params_text(study: str, training_data: str, command: str, params: Mapping, scores: Mapping,
+                      required: Sequence[str], comment: str = "", date: str | None = None) -> str:
+    """The text of a file of tuned parameters (``gaitwatch_lib/params/STUDY.toml``) from a tuning's results.
+
+    Parameters
+    ----------
+    study : str
+        The study the values were tuned on (the file's name).
+    training_data : str
+        Which trials, named so that a reader can tell they are not the scored ones.
+    command : str
+        The command line that tuned them.
+    params : mapping method -> parameter object
+    scores : mapping method -> float
+        Each method's mean RMSE on the training trials (deg).
+    required : sequence of str
+        The methods the file must hold (written in this order).
+    comment : str, default ""
+        Lines for the top of the file.
+    date : str, optional
+        ISO date; default today.
+
+    Raises
+    ------
+    ValueError
+        A method of ``required`` missing from ``params``: a partial file would
+        drop the others' frozen values.
+    """
+    missing = [m for m in required if m not in params]
+    if missing:
+        raise ValueError(f"the parameter file needs every tuned method; missing {missing}")
+    source = {"study": study, "training_data": training_data, "command": command,
+              "date": date or datetime.date.today().isoformat()}
+    return params_file_text(source, {m: params[m] for m in required}, {m: scores[m] for m in required}, comment)

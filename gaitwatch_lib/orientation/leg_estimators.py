@@ -1,0 +1,252 @@
+"""Pitch of a thigh or shank from its GaitWatch unit: the estimators the project compares.
+
+A leg unit measures the rate about its Y axis and the accelerometer along X
+and Z (:mod:`gaitwatch_lib.conventions`: X forward, Z down along the segment,
+pitch 0 upright and positive with the distal end forward). Every estimator
+here takes the same inputs, ``(gyro_y_dps (n,), acc_xz_g (n, 2), fs_hz,
+saturated=None)``, those with parameters ONE parameter object (``params=``,
+keyword only: :mod:`gaitwatch_lib.orientation.params`), and returns the pitch
+in degrees on the recording's time axis, so that the validation compares like
+with like. They are called by name, with the frozen parameters of
+``gaitwatch_lib/params/legs.toml``, through
+:func:`gaitwatch_lib.orientation.leg_pitch.leg_pitch` (the list of methods is
+in :mod:`gaitwatch_lib.orientation.leg_pitch`; the registry in
+:mod:`gaitwatch_lib.orientation.methods`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+from gaitwatch_lib import _checks
+from gaitwatch_lib.conventions import leg_pitch_from_acc_deg, segment_pitch_from_quat_deg, wrap_deg
+from gaitwatch_lib.orientation.params import GatedKalmanParams, InertialParams, SmootherParams
+from gaitwatch_lib.orientation.peers import vqf_orientation
+from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
+from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
+from gaitwatch_lib.orientation.pitch.kalman import (KalmanParams, acc_norm_obs_noise_deg, gated_kalman_pitch,
+    kalman_pitch, smooth_pitch)
+from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams, lab_kalman_pitch
+from gaitwatch_lib.orientation.quaternion.mekf import MekfParams, mekf_orientation
+
+#: FSD threshold of the legs' intensity detector (dB), the lab's leg setting
+#: (docs/lab-orientation.md, "Motion-intensity detectors FSD and LTSD").
+LEG_FSD_THRESHOLD_DB = 3.0
+#: Iterations of :func:`pitch_inertial` (the slow error converges in a few).
+INERTIAL_ITERATIONS = 3
+
+
+def _inputs(gyro_y_dps, acc_xz_g, fs_hz):
+    """The rate (n,), the accelerometer (n, 2) and the rate in Hz, checked by :mod:`gaitwatch_lib._checks`."""
+    w = _checks.array_1d("gyro_y_dps", gyro_y_dps)
+    a = _checks.array_nk("acc_xz_g", acc_xz_g, 2, "x, z")
+    _checks.same_length(gyro_y_dps=w, acc_xz_g=a)
+    return w, a, _checks.sampling_rate(fs_hz)
+
+
+def pitch_acc(gyro_y_dps, acc_xz_g, fs_hz, saturated=None):
+    """Accelerometer-only pitch (eq. 4.3); NaN where the accelerometer is saturated."""
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    p = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
+    if saturated is not None:
+        p = np.where(np.asarray(saturated, bool), np.nan, p)
+    return p
+
+
+def _initial_pitch(a, fs_hz, seconds=0.1):
+    n = max(1, int(seconds * fs_hz))
+    p = leg_pitch_from_acc_deg(a[:n, 0], a[:n, 1])
+    return float(np.nanmedian(p))
+
+
+def initial_bias_dps(gyro_y_dps, fs_hz, acc_xz_g=None, seconds: float = 1.0, quiet_sd_dps: float = 3.0,
+                     quiet_span_deg: float = 2.0) -> float:
+    """Gyro bias guess from the start of the recording, if the segment is still there.
+
+    The protocol starts every trial with quiet standing: the median rate of
+    the first ``seconds`` is then the bias. The segment counts as still when
+    the rate's SD stays below ``quiet_sd_dps`` and (if ``acc_xz_g`` is given)
+    the accelerometer angle spans less than ``quiet_span_deg``; otherwise the
+    guess is 0 and the filter finds the bias itself. (The lab's code started
+    the bias at the first gyro sample.)
+    """
+    n = max(2, int(seconds * fs_hz))
+    w = np.asarray(gyro_y_dps, dtype=float)[:n]
+    ok = np.isfinite(w)
+    if ok.sum() < 2 or np.std(w[ok]) > quiet_sd_dps:
+        return 0.0
+    if acc_xz_g is not None:
+        a = np.asarray(acc_xz_g, dtype=float)[:n]
+        p = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
+        p = p[np.isfinite(p)]
+        if p.size < 2 or np.ptp(p) > quiet_span_deg + 6 * np.std(np.diff(p)):
+            return 0.0
+    return float(np.median(w[ok]))
+
+
+def pitch_gyro(gyro_y_dps, acc_xz_g, fs_hz, saturated=None):
+    """Gyro integration (eq. 4.1) from the accelerometer angle of the first 0.1 s (median)."""
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    return integrate_trapezoid(np.nan_to_num(w), fs_hz, initial_deg=_initial_pitch(a, fs_hz))
+
+
+def pitch_lab_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: LabKalmanParams):
+    """The lab's KF on the accelerometer angle, ``params`` its ``(alpha, beta)`` (the lab's legs: 1000, 0.001)."""
+    _checks.instance("params", params, LabKalmanParams)
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
+    return lab_kalman_pitch(w, z, fs_hz, params).pitch_deg
+
+
+def _valid(a, saturated):
+    ok = np.all(np.isfinite(a), axis=1)
+    if saturated is not None:
+        ok &= ~np.asarray(saturated, bool)
+    return ok
+
+
+def pitch_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: KalmanParams):
+    """The manual's 2-state KF (section 4.1.3) with physical noise ``params``, started from the quiet standing."""
+    _checks.instance("params", params, KalmanParams)
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
+    return kalman_pitch(w, z, fs_hz, params, initial_pitch_deg=_initial_pitch(a, fs_hz),
+                        initial_bias_dps=initial_bias_dps(w, fs_hz, a), obs_valid=_valid(a, saturated)).pitch_deg
+
+
+def intensity_mask(acc_xz_g, threshold_db: float = LEG_FSD_THRESHOLD_DB):
+    """The lab's FSD motion-intensity marker on ``sqrt(a_x^2 + a_z^2)`` (legs: 3 dB)."""
+    a = np.asarray(acc_xz_g, dtype=float)
+    return fsd_intensity(np.nan_to_num(np.hypot(a[:, 0], a[:, 1]), nan=1.0), threshold_db=threshold_db).mask
+
+
+def pitch_gated_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: GatedKalmanParams):
+    """The KF gated by the FSD intensity detector (:data:`LEG_FSD_THRESHOLD_DB`): ``params.calm`` / ``params.intense``."""
+    _checks.instance("params", params, GatedKalmanParams)
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
+    return gated_kalman_pitch(w, z, fs_hz, intensity_mask(a), params.calm, params.intense,
+                              initial_pitch_deg=_initial_pitch(a, fs_hz), initial_bias_dps=initial_bias_dps(w, fs_hz, a),
+                              obs_valid=_valid(a, saturated)).pitch_deg
+
+
+def smoother_obs_noise_deg(gyro_y_dps, acc_xz_g, params: SmootherParams):
+    """Per-sample observation SD of the smoother: base, ``|a|`` deviation and rate terms (deg)."""
+    _checks.instance("params", params, SmootherParams)
+    w = np.nan_to_num(np.asarray(gyro_y_dps, dtype=float))
+    sd = acc_norm_obs_noise_deg(acc_xz_g, params.kalman.acc_noise_deg, params.norm_gain_deg_per_g)
+    return np.sqrt(sd ** 2 + (params.rate_gain_deg_per_dps * w) ** 2)
+
+
+def pitch_smoother(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: SmootherParams):
+    """Offline RTS smoother, its observation noise adapted to the motion (:class:`SmootherParams`).
+
+    Notes
+    -----
+    The accelerometer angle is disturbed by the motion acceleration of the
+    sensor; its size is bounded below by ``| |a| - 1 g |`` and grows with the
+    segment's angular rate (centripetal and tangential terms), so the
+    observation SD is
+
+    .. math:: \\sigma_k = \\sqrt{\\sigma_0^2 + (c_a\\,||a_k| - 1|)^2 + (c_\\omega\\,\\omega_k)^2}
+
+    and samples of a saturated accelerometer are not used.
+    """
+    _checks.instance("params", params, SmootherParams)
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
+    sd = smoother_obs_noise_deg(w, a, params)
+    ok = _valid(a, saturated)
+    sd = np.where(ok, sd, np.nan)
+    return smooth_pitch(w, z, fs_hz, params.kalman, obs_noise_deg=sd, initial_pitch_deg=_initial_pitch(a, fs_hz),
+                        initial_bias_dps=initial_bias_dps(w, fs_hz, a)).pitch_deg
+
+
+def pitch_inertial(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: InertialParams):
+    r"""Offline: the integrated rate, its slow error removed with the accelerometer in the navigation frame.
+
+    Parameters
+    ----------
+    gyro_y_dps, acc_xz_g, fs_hz, saturated
+        As every method here (:mod:`gaitwatch_lib.conventions`).
+    params : InertialParams
+        ``params.tau_s``: time constant of the zero-phase low-pass (2nd-order
+        Butterworth at ``1 / (2 pi tau_s)`` Hz, applied forward and backward).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Pitch (deg), wrapped to [-180, 180).
+
+    Notes
+    -----
+    The gyroscope gives the angle's fast changes exactly and its slow error
+    not at all; the accelerometer the opposite. Rotated into the navigation
+    frame with the current angle estimate :math:`\hat\theta = \theta + \delta`,
+    the gravity-positive reading is :math:`R(\hat\theta) a_b = R(\delta)\,[0, 1]^T`
+    plus the motion acceleration, and the motion acceleration of a limb
+    averages to zero in the navigation frame over a few cycles (its velocity
+    stays bounded) while it does not in the body frame (the body turns with
+    it). Low-passed there, :math:`(\bar a_x, \bar a_z)` gives the slow error
+    :math:`\delta = \operatorname{atan2}(\bar a_x, \bar a_z)`, which is
+    removed; a few iterations (:data:`INERTIAL_ITERATIONS`) converge. This is the idea of vqf's filtering
+    in an almost inertial frame, done offline with a zero-phase filter.
+    Saturated accelerometer samples are interpolated over.
+    """
+    _checks.instance("params", params, InertialParams)
+    tau_s = params.tau_s
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    theta = integrate_trapezoid(np.nan_to_num(w) - initial_bias_dps(w, fs_hz, a), fs_hz,
+                                initial_deg=_initial_pitch(a, fs_hz))
+    good = _valid(a, saturated)
+    if good.sum() < 2:
+        return theta
+    sos = scipy.signal.butter(2, min(1.0 / (2 * np.pi * tau_s), 0.4 * fs_hz), fs=fs_hz, output="sos")
+    idx = np.arange(w.size)
+    for _ in range(INERTIAL_ITERATIONS):
+        th = np.radians(theta)
+        c, s = np.cos(th), np.sin(th)
+        xn = np.interp(idx, idx[good], (c * a[:, 0] + s * a[:, 1])[good])
+        zn = np.interp(idx, idx[good], (-s * a[:, 0] + c * a[:, 1])[good])
+        if w.size > 3 * (2 * len(sos) + 1):
+            xn, zn = scipy.signal.sosfiltfilt(sos, xn), scipy.signal.sosfiltfilt(sos, zn)
+        else:
+            xn, zn = np.full(w.size, xn.mean()), np.full(w.size, zn.mean())
+        theta = theta - np.degrees(np.arctan2(xn, zn))
+    return wrap_deg(theta)
+
+
+def _axes3(w, a, fs_hz):
+    """Leg unit axes as 3-axis arrays (missing axes zero), the initial quiet-standing bias removed.
+
+    The quaternion filters (ours and vqf alike) expect a gyroscope whose bias is
+    small; a unit calibrated with older constants can be several deg/s off, so
+    the bias seen during the initial quiet standing (:func:`initial_bias_dps`)
+    is removed first, as the 2-state filters start from it.
+    """
+    gyr = np.zeros((w.size, 3))
+    gyr[:, 1] = np.radians(np.nan_to_num(w) - initial_bias_dps(w, fs_hz, a))
+    acc = np.zeros((w.size, 3))
+    acc[:, 0], acc[:, 2] = a[:, 0], a[:, 1]
+    return gyr, acc
+
+
+def pitch_mekf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None):
+    """The project's quaternion MEKF (offline) on the leg unit's axes (missing axes zero)."""
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    gyr, acc = _axes3(w, a, fs_hz)
+    # clipped readings enter the velocity with extra noise instead of being dropped (chosen on the
+    # seed-1 training study: mean RMSE 1.39 -> 1.30 deg)
+    q = mekf_orientation(gyr, acc, fs_hz, offline=True, saturated=saturated,
+                         params=MekfParams(clipped_excess_g=1.0 if saturated is not None else None))
+    return segment_pitch_from_quat_deg(q)
+
+
+def pitch_vqf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None):
+    """vqf offline (6D) on the leg unit's axes; the peer, converted to the project convention."""
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    gyr, acc = _axes3(w, a, fs_hz)
+    if saturated is not None:
+        acc[np.asarray(saturated, bool)] = np.nan
+    return segment_pitch_from_quat_deg(vqf_orientation(gyr, acc, fs_hz, offline=True))
