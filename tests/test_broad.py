@@ -1,4 +1,4 @@
-"""BROAD benchmark: loader, scoring, command, and our best filter against vqf on real data."""
+"""BROAD benchmark: loader (datasets.broad), scoring, command, and our best filter against vqf on real data."""
 
 import json
 import os
@@ -9,9 +9,12 @@ import pytest
 from gaitwatch_lib import conventions as cv
 from gaitwatch_lib.orientation import quaternion as qf
 from gaitwatch_lib.benchmarks import broad
+from gaitwatch_lib.cli.bench import broad as broad_cli
+from gaitwatch_lib.datasets.broad import load_broad_trial
 from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.orientation.methods import TRIAXIAL, method
 from gaitwatch_lib.paths import shared_dir
-from gaitwatch_lib.orientation.peers import Q_ZUP_TO_ZDOWN, VQF_FILTERS
+from gaitwatch_lib.orientation.peers import Q_ZUP_TO_ZDOWN
 
 TRIAL = "02_undisturbed_slow_rotation_B"
 
@@ -29,7 +32,7 @@ def broad_dir():
 
 @pytest.fixture(scope="module")
 def trial(broad_dir):
-    return broad.load_broad_trial(broad_dir / f"{TRIAL}.hdf5")
+    return load_broad_trial(broad_dir / f"{TRIAL}.hdf5")
 
 
 def test_loader_converts_to_project_convention(trial):
@@ -56,7 +59,7 @@ def test_best_filter_within_2x_vqf_on_a_slice(trial):
         return broad.pitch_rmse_deg(cv.quat_pitch_deg(q), ref_pitch, mv)[0]
 
     ours = rmse(qf.QUATERNION_FILTERS["mekf-offline"])
-    vqf = rmse(VQF_FILTERS["vqf-offline-6d"])
+    vqf = rmse(method("vqf-offline-6d", TRIAXIAL).function)
     acc_only = broad.pitch_rmse_deg(cv.trunk_pitch_roll_from_acc_deg(trial.acc_g[s])[0], ref_pitch, mv)[0]
     assert ours < 2.0 * vqf
     assert ours < acc_only / 5
@@ -99,7 +102,7 @@ def write_fake_trial(path, pitch_deg=15.0, n=600, fs=100.0):
 def test_command_prints_json_lines(tmp_path, capsys):
     write_fake_trial(tmp_path / "01_fake.hdf5")
     write_fake_trial(tmp_path / "02_fake.hdf5", pitch_deg=-20.0)
-    assert broad.main([str(tmp_path)]) == 0
+    assert broad_cli.main([str(tmp_path)]) == 0
     records = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     names = set(broad.methods()) | {broad.ACC_ONLY}
     assert {r["method"] for r in records} == names
@@ -115,15 +118,15 @@ def test_command_prints_json_lines(tmp_path, capsys):
 
 def test_command_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="not found"):
-        broad.main([str(tmp_path / "missing")])
+        broad_cli.main([str(tmp_path / "missing")])
     with pytest.raises(ValueError, match="no BROAD trial"):
-        broad.main([str(tmp_path)])
+        broad_cli.main([str(tmp_path)])
     import h5py
 
     with h5py.File(tmp_path / "bad.hdf5", "w") as h5:
         h5["imu_acc"] = np.zeros((5, 3))
     with pytest.raises(FileFormatError, match="imu_gyr"):
-        broad.load_broad_trial(tmp_path / "bad.hdf5")
+        load_broad_trial(tmp_path / "bad.hdf5")
     (tmp_path / "text.hdf5").write_text("not hdf5")
     with pytest.raises(FileFormatError, match="not an HDF5"):
-        broad.load_broad_trial(tmp_path / "text.hdf5")
+        load_broad_trial(tmp_path / "text.hdf5")

@@ -8,12 +8,19 @@ filters) run in the same process so that their figures stand side by side.
 - ``broad DIR``: the BROAD benchmark (``broad.py``)
 - ``speed``: samples per second of every estimator (``speed.py``)
 - ``gaitmap DIR``: foot IMUs against foot markers (``gaitmap.py``)
+- ``realism``: the lab's fixed KF against a simulated study's truth (``realism.py``)
+
+The data sets are read by :mod:`gaitwatch_lib.datasets`, the methods come from
+the registry (:mod:`gaitwatch_lib.orientation.methods`), every RMSE is
+:func:`gaitwatch_lib.validation.metrics.rmse_deg`; the command lines are in
+:mod:`gaitwatch_lib.cli.bench`.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+
 
 def emit(record: dict, out=None) -> None:
     """Print one benchmark record as a JSON line (floats rounded to 6 significant digits)."""

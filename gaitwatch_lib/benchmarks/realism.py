@@ -8,28 +8,25 @@ after removing the offset over the first 2 s. :func:`realism_table` does the
 same on a simulated study, against the simulation's true pitch: if the
 simulation were too easy the numbers would be far smaller.
 
-Command::
+Command (:mod:`gaitwatch_lib.cli.bench.realism`)::
 
-    python -m gaitwatch_lib.benchmarks.realism data/default_study/study.toml
+    gaitwatch bench realism data/default_study/study.toml
 
-prints the RMSE of every experiment and leg segment.
+prints the RMSE of every experiment and leg segment (:func:`format_table`).
 """
 
 from __future__ import annotations
-
-import sys
 
 import numpy as np
 
 from gaitwatch_lib.conventions import leg_pitch_from_acc_deg
 from gaitwatch_lib.device.profile import LEG_UNITS, calibrate_recording
-from gaitwatch_lib.orientation.pitch.kalman import lab_kalman_pitch
+from gaitwatch_lib.orientation.pitch.lab import LAB_LEG_KF, lab_kalman_pitch
 from gaitwatch_lib.io.recording import read_gaitwatch_mat
 from gaitwatch_lib.study_manifest import load_study
 from gaitwatch_lib.io.truth import load_truth
+from gaitwatch_lib.validation.metrics import rmse_deg
 
-#: The lab's leg parameters of its fixed KF (reference facts, section 4).
-LAB_ALPHA, LAB_BETA = 1000.0, 0.001
 #: The lab's treadmill results at 4 km/h, mean of the four leg segments (section 6).
 LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG = 22.48, 4.36
 
@@ -50,14 +47,14 @@ def offset_removed_rmse_deg(estimate_deg, truth_deg, fs_hz: float, offset_s: flo
     -------
     float
         ``sqrt(mean((e - mean(e[:offset]))^2))`` over the samples after the window,
-        with ``e = estimate - truth``.
+        with ``e = estimate - truth`` (:func:`~gaitwatch_lib.validation.metrics.rmse_deg`,
+        NaN not skipped).
     """
-    e = np.asarray(estimate_deg, dtype=float) - np.asarray(truth_deg, dtype=float)
+    e = np.asarray(estimate_deg, dtype=float)
     k = int(round(offset_s * fs_hz))
     if not 0 < k < e.size:
         raise ValueError(f"offset_s={offset_s!r}: the recording has only {e.size / fs_hz:.1f} s")
-    e = e - np.mean(e[:k])
-    return float(np.sqrt(np.mean(e[k:] ** 2)))
+    return rmse_deg(e, truth_deg, select=slice(k, None), offset_from=slice(0, k), finite_only=False)
 
 
 def recording_realism(rec, true_pitch_deg: dict, profile) -> dict:
@@ -74,7 +71,7 @@ def recording_realism(rec, true_pitch_deg: dict, profile) -> dict:
     -------
     dict unit -> (acc_rmse_deg, kf_rmse_deg)
         See :func:`offset_removed_rmse_deg`; the KF is the lab's
-        (:func:`~gaitwatch_lib.orientation.pitch.kalman.lab_kalman_pitch`, alpha 1000, beta 0.001)
+        (:func:`~gaitwatch_lib.orientation.pitch.lab.lab_kalman_pitch`, alpha 1000, beta 0.001)
         on the lab's accelerometer pitch ``atan2(-a_x, a_z)``.
     """
     cal = calibrate_recording(rec, profile)
@@ -82,7 +79,7 @@ def recording_realism(rec, true_pitch_deg: dict, profile) -> dict:
     for unit in LEG_UNITS:
         gyro, ax, az = cal.leg_pitch_inputs(unit)
         acc_pitch = leg_pitch_from_acc_deg(ax, az)
-        kf = lab_kalman_pitch(gyro, acc_pitch, rec.fs_hz, LAB_ALPHA, LAB_BETA).pitch_deg
+        kf = lab_kalman_pitch(gyro, acc_pitch, rec.fs_hz, LAB_LEG_KF).pitch_deg
         true = np.asarray(true_pitch_deg[unit], dtype=float)
         out[unit] = (offset_removed_rmse_deg(acc_pitch, true, rec.fs_hz),
                      offset_removed_rmse_deg(kf, true, rec.fs_hz))
@@ -117,26 +114,28 @@ def realism_table(study) -> list[dict]:
     return rows
 
 
-def main(argv=None) -> int:
-    """Print the realism table of a study (default: the default study)."""
-    from gaitwatch_lib.paths import default_study_manifest
+def format_table(rows) -> str:
+    """The realism table as printed by ``gaitwatch bench realism``: per trial and unit, then per experiment.
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    path = argv[0] if argv else default_study_manifest()
-    rows = realism_table(path)
-    print(f"Pitch RMSE (deg) vs the simulation's truth, offset over the first 2 s removed; lab KF "
-          f"alpha={LAB_ALPHA:g}, beta={LAB_BETA:g}. Lab treadmill 4 km/h: acc {LAB_4KMH_ACC_DEG}, "
-          f"KF {LAB_4KMH_KF_DEG}.")
-    print(f"{'trial':24s} {'unit':12s} {'acc':>6s} {'KF':>6s}")
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`realism_table`.
+
+    Returns
+    -------
+    str
+        Lines ending with a newline.
+    """
+    lines = [f"Pitch RMSE (deg) vs the simulation's truth, offset over the first 2 s removed; lab KF "
+             f"alpha={LAB_LEG_KF.alpha:g}, beta={LAB_LEG_KF.beta:g}. Lab treadmill 4 km/h: acc {LAB_4KMH_ACC_DEG}, "
+             f"KF {LAB_4KMH_KF_DEG}.",
+             f"{'trial':24s} {'unit':12s} {'acc':>6s} {'KF':>6s}"]
     for r in rows:
-        print(f"{r['trial']:24s} {r['unit']:12s} {r['acc_rmse_deg']:6.2f} {r['kf_rmse_deg']:6.2f}")
-    print(f"{'mean of 4 leg segments':37s}")
+        lines.append(f"{r['trial']:24s} {r['unit']:12s} {r['acc_rmse_deg']:6.2f} {r['kf_rmse_deg']:6.2f}")
+    lines.append(f"{'mean of 4 leg segments':37s}")
     for exp in dict.fromkeys(r["experiment"] for r in rows):
         sel = [r for r in rows if r["experiment"] == exp]
-        print(f"  {exp:34s} {np.mean([r['acc_rmse_deg'] for r in sel]):6.2f} "
-              f"{np.mean([r['kf_rmse_deg'] for r in sel]):6.2f}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+        lines.append(f"  {exp:34s} {np.mean([r['acc_rmse_deg'] for r in sel]):6.2f} "
+                     f"{np.mean([r['kf_rmse_deg'] for r in sel]):6.2f}")
+    return "\n".join(lines) + "\n"

@@ -24,26 +24,36 @@ bias and noise, gravity-positive accelerometer with motion noise; see
   (``vqf.VQF(Ts).updateBatch(gyr, acc)``, vqf's batch 6-axis filter, run in
   the same process): compare ratios, not absolute figures, across machines.
 
-Peers in the same run: ``vqf-batch``, ``vqf-offline`` and ``python-loop-kf``,
-a plain Python float loop of the same 2-state filter as ``kf``. Every
-quaternion filter of :data:`gaitwatch_lib.orientation.quaternion.filters.QUATERNION_FILTERS`
-is included when that module is importable (a note goes to stderr if not).
-The gated filters use the FSD mask of the recording (computed once,
-untimed; ``fsd-intensity`` times the detector itself). An estimator too
-slow for the whole recording within ``--budget-s`` runs on
-a prefix; ``n_samples`` says how many samples each line used.
+The estimators are those of the method registry
+(:mod:`gaitwatch_lib.orientation.methods`): every rig method (``needs="rig"``:
+the 2-state filters, the lever-arm smoother, vqf on the rig, the lab's
+filters), on the recording's pitch rate and accelerometer angle, with the
+parameters the library ships (``gaitwatch_lib/params/wagyromag.toml``; the
+lab's own values for the lab's filters), and every quaternion filter of the
+triaxial family as ``quat-NAME``. Peers in the same run: ``vqf-batch`` and
+``vqf-offline`` (vqf itself, called directly: the reference of the ratios),
+``python-loop-kf``, a plain Python float loop of the same 2-state filter as
+``kf``, and ``gated-smoother`` (the gated filter with the smoother). The gated
+filters use the FSD mask of the recording (computed once, untimed;
+``fsd-intensity`` times the detector itself). An estimator too slow for the
+whole recording within ``--budget-s`` runs on a prefix; ``n_samples`` says how
+many samples each line used.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 import time
 import tracemalloc
 
 import numpy as np
 
 from gaitwatch_lib.benchmarks import emit
+from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2, leg_pitch_from_acc_deg, specific_force_from_gravity_positive
+from gaitwatch_lib.datasets.wagyromag import FROZEN_PARAMS, LAB_START
+from gaitwatch_lib.orientation.methods import REGISTRY, RIG, TRIAXIAL
+from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
+from gaitwatch_lib.orientation.pitch.kalman import gated_kalman_pitch
+from gaitwatch_lib.orientation.rig_pitch import RigSignals
 
 FS_HZ = 100.0
 
@@ -118,20 +128,29 @@ def python_loop_kf(gyro_dps, acc_pitch_deg, fs_hz, q_angle, q_bias, r):
     return out
 
 
-def _estimators():
-    """name -> (function(gyro_dps, acc_g, n) -> result, needs-prefix-ok)."""
-    import vqf
+def _params(name, m):
+    """The parameters a registry method is timed with: the shipped ones (lab's for the lab's filters)."""
+    if m.params_class is None:
+        return None
+    return LAB_START[name] if name in LAB_START else FROZEN_PARAMS[name]
 
-    from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
-    from gaitwatch_lib.orientation.pitch.kalman import (KalmanParams, gated_kalman_pitch, kalman_pitch,
-        lab_gated_kalman_pitch, lab_kalman_pitch, smooth_pitch)
-    from gaitwatch_lib.conventions import leg_pitch_from_acc_deg, specific_force_from_gravity_positive
 
-    params = KalmanParams(gyro_noise_dps=0.5, bias_walk_dps_per_s=0.05, acc_noise_deg=2.0)
-    qa, qb = params.q_diag(FS_HZ)
+def estimators():
+    """The timed estimators: name -> ``f(gyro_dps (n, 3), acc_g (n, 3))``, and the names of the 2-state ones.
+
+    Returns
+    -------
+    est : dict
+        Every rig method of the registry, ``quat-NAME`` for every quaternion
+        filter, and the peers (see the module docstring).
+    two_state : set of str
+        The 2-state filters among them.
+    """
+    import vqf  # the peer itself, timed bare: the reference of every ratio
+
     cache = {}
 
-    def prep(gyro, acc):
+    def prep(gyro, acc) -> RigSignals:
         key = (id(gyro), gyro.shape[0])
         if key not in cache:
             cache.clear()
@@ -139,44 +158,41 @@ def _estimators():
             # the gating mask of the lab's detector, computed once outside the
             # timing (the detector has its own line, fsd-intensity)
             hot = fsd_intensity(np.hypot(acc[:, 0], acc[:, 2]), 3.0).mask
-            cache[key] = (np.ascontiguousarray(gyro[:, 1]), z, hot)
+            cache[key] = RigSignals(fs_hz=FS_HZ, pitch_rate_dps=np.ascontiguousarray(gyro[:, 1]), acc_pitch_deg=z,
+                                    gyro_dps=gyro, acc_g=acc, gravity_ms2=STANDARD_GRAVITY_MS2, intense=hot)
         return cache[key]
 
     def vqf_in(gyro, acc):
         gyr = np.ascontiguousarray(np.radians(gyro))
-        a = np.ascontiguousarray(specific_force_from_gravity_positive(acc) * 9.80665)
+        a = np.ascontiguousarray(specific_force_from_gravity_positive(acc) * STANDARD_GRAVITY_MS2)
         return gyr, a
 
-    est = {
-        "kf": lambda g, a: kalman_pitch(*prep(g, a)[:2], FS_HZ, params),
-        "gated-kf": lambda g, a: gated_kalman_pitch(*prep(g, a)[:2], FS_HZ, prep(g, a)[2]),
-        "rts-smoother": lambda g, a: smooth_pitch(*prep(g, a)[:2], FS_HZ, params),
-        "gated-rts-smoother": lambda g, a: gated_kalman_pitch(*prep(g, a)[:2], FS_HZ, prep(g, a)[2],
-                                                              smooth=True),
-        "lab-kf": lambda g, a: lab_kalman_pitch(*prep(g, a)[:2], FS_HZ, 1000.0, 0.001),
-        "lab-gated-kf": lambda g, a: lab_gated_kalman_pitch(*prep(g, a)[:2], FS_HZ, prep(g, a)[2]),
+    est, two_state = {}, set()
+    for name, m in REGISTRY[RIG].items():
+        p = _params(name, m)
+        if p is None:
+            est[name] = (lambda m: lambda g, a: m.function(prep(g, a)))(m)
+        else:
+            est[name] = (lambda m, p: lambda g, a: m.function(prep(g, a), p))(m, p)
+        if m.family == "2-state":
+            two_state.add(name)
+    kf = FROZEN_PARAMS["kf"]
+    qa, qb = kf.q_diag(FS_HZ)
+    gated = FROZEN_PARAMS["gated-kf"]
+    est.update({
+        "gated-smoother": lambda g, a: gated_kalman_pitch(prep(g, a).pitch_rate_dps, prep(g, a).acc_pitch_deg, FS_HZ,
+                                                          prep(g, a).intense, gated.calm, gated.intense, smooth=True),
         "vqf-batch": lambda g, a: vqf.VQF(1.0 / FS_HZ).updateBatch(*vqf_in(g, a)),
         "vqf-offline": lambda g, a: vqf.offlineVQF(*vqf_in(g, a), None, 1.0 / FS_HZ),
-        "python-loop-kf": lambda g, a: python_loop_kf(*prep(g, a)[:2], FS_HZ, qa, qb,
-                                                      params.acc_noise_deg ** 2),
-    }
-    two_state = {"kf", "gated-kf", "rts-smoother", "gated-rts-smoother", "lab-kf", "lab-gated-kf"}
+        "python-loop-kf": lambda g, a: python_loop_kf(prep(g, a).pitch_rate_dps, prep(g, a).acc_pitch_deg, FS_HZ,
+                                                      qa, qb, kf.acc_noise_deg ** 2),
+        "fsd-intensity": lambda g, a: fsd_intensity(np.hypot(a[:, 0], a[:, 2])),
+    })
+    two_state.add("gated-smoother")
+    for name, m in REGISTRY[TRIAXIAL].items():
+        if m.family == "quaternion":
+            est[f"quat-{name}"] = (lambda fn: lambda g, a: fn(np.radians(g), a, FS_HZ))(m.function)
     return est, two_state
-
-
-def _extra_estimators():
-    from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
-
-    out = {"fsd-intensity": lambda g, a: fsd_intensity(np.hypot(a[:, 0], a[:, 2]))}
-    try:
-        from gaitwatch_lib.orientation.quaternion.filters import QUATERNION_FILTERS
-    except ImportError as exc:
-        print(f"gaitwatch bench speed: note: quaternion filters not available ({exc}); skipped",
-              file=sys.stderr)
-        return out
-    for name, fn in QUATERNION_FILTERS.items():
-        out[f"quat-{name}"] = (lambda fn: lambda g, a: fn(np.radians(g), a, FS_HZ))(fn)
-    return out
 
 
 def _time(fn, gyro, acc, repeats):
@@ -200,30 +216,38 @@ def _peak_bytes(fn, gyro, acc):
     return max(peak - base, 0)
 
 
-def _parse(argv):
-    p = argparse.ArgumentParser(prog="gaitwatch bench speed", description=__doc__.splitlines()[0])
-    p.add_argument("--samples", type=int, default=1_000_000, help="recording length (default 10^6)")
-    p.add_argument("--repeats", type=int, default=3, help="timed repeats, best kept (default 3)")
-    p.add_argument("--seed", type=int, default=42)
-    p.add_argument("--budget-s", type=float, default=5.0,
-                   help="time allowed per repeat; slower estimators run on a prefix (default 5 s)")
-    p.add_argument("--only", default=None,
-                   help="comma-separated subset of methods (vqf-batch is always run)")
-    a = p.parse_args(argv)
-    if a.samples < 1000:
-        p.error(f"--samples must be at least 1000, got {a.samples}")
-    if a.repeats < 1:
-        p.error(f"--repeats must be at least 1, got {a.repeats}")
-    return a
+def run(samples: int = 1_000_000, repeats: int = 3, seed: int = 42, budget_s: float = 5.0, only=None,
+        out=None) -> list[dict]:
+    """Time every estimator and print one JSON line each (see the module docstring).
 
+    Parameters
+    ----------
+    samples : int, default 10^6
+        Length of the synthetic recording (:func:`synthetic_recording`).
+    repeats : int, default 3
+        Timed repeats (round-robin over the estimators), the best kept.
+    seed : int, default 42
+    budget_s : float, default 5
+        Time allowed per repeat; slower estimators run on a prefix.
+    only : collection of str, optional
+        Subset of the estimators (``vqf-batch`` always runs: the reference).
+    out : file, optional
+        Where the lines go (default stdout).
 
-def main(argv) -> int:
-    args = _parse(argv)
-    gyro, acc, _truth = synthetic_recording(args.samples, args.seed)
-    est, two_state = _estimators()
-    est.update(_extra_estimators())
-    if args.only:
-        only = set(args.only.split(",")) | {"vqf-batch"}
+    Returns
+    -------
+    list of dict
+        The records printed.
+
+    Raises
+    ------
+    ValueError
+        Unknown names in ``only``.
+    """
+    gyro, acc, _truth = synthetic_recording(samples, seed)
+    est, two_state = estimators()
+    if only:
+        only = set(only) | {"vqf-batch"}
         unknown = only - set(est)
         if unknown:
             raise ValueError(f"--only: unknown methods {sorted(unknown)}; known: {sorted(est)}")
@@ -231,18 +255,18 @@ def main(argv) -> int:
     # warm-up (numba compilation, caches; untimed) and the sample count of each
     sizes = {}
     for name, fn in est.items():
-        warm = min(2000, args.samples)
+        warm = min(2000, samples)
         _time(fn, gyro[:warm], acc[:warm], 1)
         t_small = max(_time(fn, gyro[:warm], acc[:warm], 1), 1e-9)
-        n = args.samples
-        if t_small * args.samples / warm > args.budget_s:
-            n = int(min(args.samples, max(warm, args.budget_s * warm / t_small)))
+        n = samples
+        if t_small * samples / warm > budget_s:
+            n = int(min(samples, max(warm, budget_s * warm / t_small)))
         sizes[name] = n
     views = {n: (gyro[:n], acc[:n]) for n in set(sizes.values())}
     # round-robin repeats, so that a load change on the machine affects every
     # estimator alike; best of the repeats
     best = dict.fromkeys(est, np.inf)
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for name, fn in est.items():
             best[name] = min(best[name], _time(fn, *views[sizes[name]], 1))
     records = []
@@ -254,5 +278,5 @@ def main(argv) -> int:
     ref = next(r["samples_per_s"] for r in records if r["method"] == "vqf-batch")
     for r in records:
         r["x_vqf_batch"] = r["samples_per_s"] / ref
-        emit(r)
-    return 0
+        emit(r, out)
+    return records
