@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
+from gaitwatch_lib.orientation import leg_pitch as lp
+from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, LEG_KF, METHODS, leg_pitch
+from gaitwatch_lib.orientation.methods import LEG, method as registered
 
 FS = 200.0
 
@@ -72,9 +74,6 @@ def test_saturated_accelerometer_is_not_trusted(method):
 
 
 def test_frozen_parameters_are_read_from_the_data_file():
-    from gaitwatch_lib.orientation import leg_pitch as lp
-    from gaitwatch_lib.orientation.methods import LEG, method
-
     assert lp.LEGS_PARAMS.path == lp.LEGS_PARAMS_FILE and lp.LEGS_PARAMS.source["study"] == "legs"
     assert "seed 1" in lp.LEGS_PARAMS.source["training_data"]
     # today's values, exactly (they were constants of this module before the data file)
@@ -84,13 +83,11 @@ def test_frozen_parameters_are_read_from_the_data_file():
             lp.LEG_SMOOTHER.rate_gain_deg_per_dps) == (0.623, 178.0, 0.470)
     assert lp.LEG_INERTIAL.tau_s == 5.1
     for name, p in lp.FROZEN_PARAMS.items():
-        assert isinstance(p, method(name, LEG).params_class), name
+        assert isinstance(p, registered(name, LEG).params_class), name
 
 
 @pytest.mark.parametrize("method", ["kf", "gated-kf", "smoother", "inertial", "lab-kf"])
 def test_params_is_one_object_of_the_methods_class(method):
-    from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS
-
     w, a, _truth = _rotating(n=400)
     default = leg_pitch(method, w + 0.01 * np.sin(np.arange(400)), a, FS)
     explicit = leg_pitch(method, w + 0.01 * np.sin(np.arange(400)), a, FS, params=FROZEN_PARAMS[method])
@@ -100,8 +97,6 @@ def test_params_is_one_object_of_the_methods_class(method):
 
 
 def test_methods_without_parameters_refuse_them():
-    from gaitwatch_lib.orientation.leg_pitch import LEG_KF
-
     w, a = _static(0.0, 100)
     with pytest.raises(ValueError, match="no parameters"):
         leg_pitch("acc", w, a, FS, params=LEG_KF)

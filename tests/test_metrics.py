@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.validation.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
+from gaitwatch_lib.validation.metrics import (agreement, detect_cycles, per_cycle, quiet_period, rmse_deg,
+    static_offset_deg)
 
 
 def test_agreement_numbers():
@@ -49,8 +50,6 @@ def test_cycles():
 
 
 def test_rmse_is_the_one_implementation_of_every_variant():
-    from gaitwatch_lib.validation.metrics import rmse_deg
-
     est = np.array([3.0, 3.0, 5.0, np.nan, 7.0])
     ref = np.zeros(5)
     d = est - ref

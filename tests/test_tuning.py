@@ -3,8 +3,15 @@
 import numpy as np
 import pytest
 
+from gaitwatch_lib.cli import tune as tune_cli
+from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS
+from gaitwatch_lib.orientation.methods import LEG, REGISTRY, RIG, method, tuned_methods
+from gaitwatch_lib.orientation.params import (GatedKalmanParams, InertialParams, LeverSmootherParams, SmootherParams,
+    field_names, flatten, params_file_text, read_params_file, rebuild, write_params_file)
 from gaitwatch_lib.orientation.pitch.kalman import KalmanParams, kalman_pitch
-from gaitwatch_lib.tuning.search import optimise_per_trial, tune_parameters
+from gaitwatch_lib.tuning.legs import TUNABLE, params_file
+from gaitwatch_lib.tuning.search import optimise_per_trial, tune_method, tune_parameters
 
 
 def make_trials(n_trials=3, n=1500):
@@ -69,12 +76,6 @@ def test_bad_arguments():
 
 
 # --- the registry's methods: one generic flatten / rebuild, files of tuned values ---------------------------
-
-from gaitwatch_lib.errors import FileFormatError  # noqa: E402
-from gaitwatch_lib.orientation.methods import LEG, REGISTRY, RIG, method  # noqa: E402
-from gaitwatch_lib.orientation.params import (GatedKalmanParams, InertialParams, LeverSmootherParams,  # noqa: E402
-    SmootherParams, field_names, flatten, params_file_text, read_params_file, rebuild, write_params_file)
-from gaitwatch_lib.tuning.search import tune_method  # noqa: E402
 
 SOURCE = dict(study="test", training_data="three synthetic trials", command="pytest", date="2026-12-17")
 
@@ -156,11 +157,6 @@ def test_tune_method_searches_only_the_registered_fields():
 
 
 def test_legs_file_written_from_tuning_results_reads_back_and_the_command_refuses_before_work(tmp_path):
-    from gaitwatch_lib.cli import tune as tune_cli
-    from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS
-    from gaitwatch_lib.orientation.methods import tuned_methods
-    from gaitwatch_lib.tuning.legs import TUNABLE, params_file
-
     tuned = {m: FROZEN_PARAMS[m] for m in TUNABLE}
     text = params_file(tuned, {m: 1.0 for m in TUNABLE}, 1, 2, 10, "gaitwatch tune legs --seed 1 --write")
     path = write_params_file(tmp_path / "legs.toml", text)

@@ -11,9 +11,10 @@ import pytest
 import scipy.io
 
 from gaitwatch_lib.cli.bench import wagyromag as bench
+from gaitwatch_lib.conventions import quat_from_axis_angle, quat_to_matrix
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.datasets.wagyromag import (FROZEN_PARAMS, METHODS, PER_TRIAL, TUNING_START, WAGYROMAG_COLUMNS,
-    WAGYROMAG_PARAMS_FILE, calibrate_wagyromag, estimate_pitch, imu_frame_signals, load_wagyromag_calibration,
+    WAGYROMAG_PARAMS, WAGYROMAG_PARAMS_FILE, calibrate_wagyromag, estimate_pitch, imu_frame_signals, load_wagyromag_calibration,
     read_wagyromag_csv, rig_pitch_from_gravity_deg, rig_pitch_from_quat_deg, score_rmse_deg)
 from gaitwatch_lib.orientation.methods import RIG, method
 from gaitwatch_lib.orientation.params import field_names, flatten
@@ -87,8 +88,6 @@ def test_frame_is_consistent_with_gyro(trial01):
 
 
 def test_rig_pitch_from_quaternion_round_trip():
-    from gaitwatch_lib.conventions import quat_from_axis_angle, quat_to_matrix
-
     q = quat_from_axis_angle([0.0, 1.0, 0.0], np.radians([0.0, 30.0, 60.0]))
     v = quat_to_matrix(q)[..., 2, :]   # R.T @ e_z: where the filter puts the accelerometer
     np.testing.assert_allclose(rig_pitch_from_quat_deg(q), rig_pitch_from_gravity_deg(v))
@@ -147,8 +146,6 @@ def test_benchmark_command_lines(wdir, capsys):
 
 def test_frozen_parameters_come_from_the_data_file():
     # the file names its training data and command; every tuned method's class is the registry's
-    from gaitwatch_lib.datasets.wagyromag import WAGYROMAG_PARAMS
-
     assert WAGYROMAG_PARAMS.path == WAGYROMAG_PARAMS_FILE and WAGYROMAG_PARAMS.source["study"] == "wagyromag"
     assert "01, 02, 03, 04, 05, 06, 07, 08" in WAGYROMAG_PARAMS.source["training_data"]
     assert WAGYROMAG_PARAMS.source["command"].startswith("gaitwatch bench wagyromag")
