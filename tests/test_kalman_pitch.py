@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from gaitwatch_lib.benchmarks import speed
+from gaitwatch_lib.cli.bench import speed
 from gaitwatch_lib.benchmarks.speed import python_loop_kf
 from gaitwatch_lib.datasets.wagyromag import intensity_mask, load_wagyromag_trials
 from gaitwatch_lib.orientation.pitch import kalman as kp
@@ -389,10 +389,10 @@ def test_python_loop_peer_is_the_same_filter():
 
 
 def test_speed_benchmark_runs_and_reports_ratios(capsys):
-    assert speed.main(["--samples", "3000", "--repeats", "1", "--only", "kf,rts-smoother"]) == 0
+    assert speed.main(["--samples", "3000", "--repeats", "1", "--only", "kf,smoother"]) == 0
     lines = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
     names = {r["method"] for r in lines}
-    assert names == {"kf", "rts-smoother", "vqf-batch"}
+    assert names == {"kf", "smoother", "vqf-batch"}
     for r in lines:
         assert r["samples_per_s"] > 0 and r["bytes_per_sample"] >= 0 and r["n_samples"] == 3000
     assert next(r for r in lines if r["method"] == "vqf-batch")["x_vqf_batch"] == 1.0

@@ -24,7 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
-from gaitwatch_lib.benchmarks.broad import load_broad_trial
+from gaitwatch_lib.datasets.broad import load_broad_trial
 from gaitwatch_lib.calibration.axes import IdentificationTrial, identify_axes
 from gaitwatch_lib.calibration.gyro import calibrate_gyro_recording
 from gaitwatch_lib.calibration.trunk import (BROAD_MIN_DURATION_S, BROAD_TOLERANCE_MS2, EllipsoidCalibration,
