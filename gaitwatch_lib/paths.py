@@ -36,7 +36,7 @@ def notebooks_dir() -> Path:
 
 
 def shared_dir() -> Path:
-    """The read-only ``shared`` folder beside the repository (real data, docs)."""
+    """The read-only ``shared`` folder beside the repository (the real recordings the tests read)."""
     return Path(os.environ.get("GAITWATCH_SHARED", REPO_ROOT.parent / "shared")).resolve()
 
 

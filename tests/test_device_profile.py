@@ -38,7 +38,7 @@ def test_manual_tables(profile):
 
 
 def test_plus_one_g_raw_value(profile):
-    # reference facts: +1 g of the left shank X is raw = (1 - b) / k
+    # docs/calibration-constants.md, "Applying the constants (eq. 3.22-3.25)": +1 g of the left shank X is raw = (1 - b) / k
     cal = profile.acc["left_shank"]["x"]
     assert counts_from_acc(1.0, cal) == pytest.approx((1 + 5.59) / 4.45e-4)
 

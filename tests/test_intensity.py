@@ -1,4 +1,4 @@
-"""FSD and LTSD motion-intensity detectors (reference facts section 4)."""
+"""FSD and LTSD motion-intensity detectors (docs/lab-orientation.md, "Motion-intensity detectors FSD and LTSD")."""
 
 import numpy as np
 import pytest

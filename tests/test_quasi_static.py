@@ -1,4 +1,4 @@
-"""The quasi-static detector (manual 3.0.4; reference facts section 3)."""
+"""The quasi-static detector (manual 3.0.4; docs/calibration-constants.md, "The quasi-static detector")."""
 
 import numpy as np
 import pytest

@@ -321,7 +321,7 @@ def test_magnetometer_turn_keeps_the_vertical_axis_constant():
 # --------------------------------------------------------------------------
 
 def test_realism_lab_kf_errors_match_the_lab_treadmill_study():
-    """Reference facts section 6 (4 km/h, mean of 4 leg segments): acc 22.48, KF 4.36 deg; each within 2x."""
+    """docs/results-to-beat.md, "Treadmill study" (4 km/h, mean of 4 leg segments): acc 22.48, KF 4.36 deg; each within 2x."""
     from gaitwatch_lib.benchmarks.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, trial_realism
 
     study = load_study(default_study_manifest())

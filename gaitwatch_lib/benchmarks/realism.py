@@ -1,7 +1,7 @@
 """Is the simulation as hard as real data? The lab's fixed KF against the simulation's truth.
 
-The lab's treadmill study (reference facts, section 6) scored its fixed
-2-state Kalman filter (legs: ``alpha = 1000``, ``beta = 0.001``, section 4)
+The lab's treadmill study (docs/results-to-beat.md, "Treadmill study") scored its fixed
+2-state Kalman filter (legs: ``alpha = 1000``, ``beta = 0.001``, docs/lab-orientation.md, "The lab's parameter values")
 and the accelerometer-only pitch against Qualisys: at 4 km/h 22.48 degrees
 (accelerometer) and 4.36 degrees (KF) RMSE, mean over the four leg segments,
 after removing the offset over the first 2 s. :func:`realism_table` does the
@@ -27,7 +27,7 @@ from gaitwatch_lib.study_manifest import load_study
 from gaitwatch_lib.io.truth import load_truth
 from gaitwatch_lib.validation.metrics import rmse_deg
 
-#: The lab's treadmill results at 4 km/h, mean of the four leg segments (section 6).
+#: The lab's treadmill results at 4 km/h, mean of the four leg segments (docs/results-to-beat.md, "Treadmill study").
 LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG = 22.48, 4.36
 
 

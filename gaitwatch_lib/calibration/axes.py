@@ -36,7 +36,7 @@ from gaitwatch_lib.device.profile import ChannelSpec, DeviceProfile, default_pro
 from gaitwatch_lib.errors import CalibrationError
 from gaitwatch_lib.io.recording import GaitWatchRecording, MAG_CHANNEL, demultiplex_magnetometer
 
-#: The de-multiplexed series of channel 23, by offset (reference facts section 2).
+#: The de-multiplexed series of channel 23, by offset (docs/recording-format.md, "Channel 23: the multiplexed magnetometer").
 MAG_SERIES_OFFSETS = (-20000, 0, 20000)
 
 

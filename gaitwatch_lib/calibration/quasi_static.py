@@ -1,7 +1,7 @@
 """Quasi-static position detector (manual section 3.0.4, figure 3.1).
 
-The lab's detector, as read out of its MATLAB code (reference facts,
-section 3): scan the signal forward; an interval grows while **every** axis
+The lab's detector, as read out of its MATLAB code (docs/calibration-constants.md,
+"The quasi-static detector"): scan the signal forward; an interval grows while **every** axis
 stays within ``tolerance`` of the interval's first sample; intervals shorter
 than ``min_samples`` are dropped; each interval is reduced to its per-axis
 mode; a later interval is kept only if its mode differs from the last kept

@@ -247,7 +247,7 @@ def read_qtm_mat(path) -> MarkerData:
         The ``.mat`` file: one 1x1 struct variable with ``FrameRate``,
         ``StartFrame``, ``Frames``, ``Timestamp`` and ``Trajectories.Labeled``
         (``Count``, ``Labels``, ``Data`` markers x 4 x frames, optional ``Type``),
-        reference facts section 5.
+        docs/qualisys.md, "QTM MATLAB export".
 
     Returns
     -------
@@ -284,8 +284,8 @@ def mat_variable_name(path) -> str:
     """The struct name QTM gives an export: the file stem, made a valid MATLAB identifier.
 
     Characters other than letters, digits and ``_`` become ``_``; a name not
-    starting with an English letter gets the prefix ``qtm_`` (reference facts,
-    section 5); at most 63 characters (MATLAB's limit).
+    starting with an English letter gets the prefix ``qtm_`` (docs/qualisys.md,
+    "QTM MATLAB export"); at most 63 characters (MATLAB's limit).
 
     Examples
     --------

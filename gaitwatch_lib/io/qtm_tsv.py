@@ -285,7 +285,7 @@ def write_qtm_tsv(markers: MarkerData, path, overwrite: bool = False, layout: st
     time stamp's second value is ``markers.clock_s`` (0 when unknown). A real
     QTM 3D export read by :func:`read_qtm_tsv` and written back in its layout
     is byte-identical to the original. The missing-marker convention per layout is the project's
-    choice (reference facts, section 5: zeros or empty cells): the real files
+    choice (docs/qualisys.md, "QTM TSV export": zeros or empty cells): the real files
     at hand have no gaps. :func:`read_qtm_tsv` reads both back as NaN.
     """
     if layout not in ("new", "old"):

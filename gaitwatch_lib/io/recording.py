@@ -3,8 +3,8 @@
 One recording is a :class:`GaitWatchRecording`: the header with its fields
 named for what they mean, the raw int16 counts ``(n_samples, 23)`` and the
 time axis. The layout is the lab's, so files written here open in the lab's
-MATLAB tools and the lab's archive loads unchanged (reference facts,
-section 1).
+MATLAB tools and the lab's archive loads unchanged (docs/recording-format.md,
+"The .mat file").
 
 Channel ``k`` of the manual is column ``k - 1`` of :attr:`GaitWatchRecording.counts`;
 :meth:`GaitWatchRecording.channel` takes the manual's 1-based number.
@@ -66,7 +66,7 @@ def _decode_time(b) -> _dt.datetime | None:
 
 @dataclass(frozen=True)
 class GaitWatchHeader:
-    """The ``FileHeader`` of a recording, field by field (reference facts, section 1).
+    """The ``FileHeader`` of a recording, field by field (docs/recording-format.md, "FileHeader fields").
 
     Attributes keep the lab's raw values (so a file round-trips exactly);
     properties give their meaning (:attr:`start`, :attr:`end`, :attr:`n_rows`).
@@ -238,7 +238,7 @@ def multiplex_magnetometer(mag_counts) -> np.ndarray:
 def remove_spikes(values, threshold_counts: float) -> np.ndarray:
     """Replace single-sample spikes above ``mean + threshold_counts`` by the neighbours' mean.
 
-    This is the lab's automatic spike removal (reference facts, section 2):
+    This is the lab's automatic spike removal (docs/recording-format.md, "Channel 23: the multiplexed magnetometer"):
     2000 counts on X, 1000 on Y and Z.
     """
     v = np.asarray(values, dtype=float).copy()
@@ -497,7 +497,7 @@ def fix_mat_header_date(path: Path) -> None:
 # SD-card block dumps
 # --------------------------------------------------------------------------
 
-# Little-endian header block; ChannelNames start at byte 62 (reference facts, section 1).
+# Little-endian header block; ChannelNames start at byte 62 (docs/recording-format.md, "SD-card layout").
 _SD_HEADER = struct.Struct("<HHB7s7sIIIH10sHHHB4s4s4s")
 assert _SD_HEADER.size == 62
 

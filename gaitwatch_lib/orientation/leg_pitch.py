@@ -18,7 +18,8 @@ method             what it is
 ``kf``             the manual's 2-state KF, physical noise parameters,
                    bias started from the initial quiet standing
 ``gated-kf``       the KF with calm/intense parameters switched by the
-                   FSD intensity detector (reference facts, section 4)
+                   FSD intensity detector (docs/lab-orientation.md,
+                   "Motion-intensity detectors FSD and LTSD")
 ``smoother``       offline: RTS smoother with an observation noise that
                    grows with the deviation of ``|a|`` from 1 g, saturated
                    samples not trusted

@@ -1,6 +1,6 @@
 """Marker model of the simulated Qualisys lab: the lab's marker set on the body.
 
-The lab's set (reference facts, section 5): a triangle of three markers
+The lab's set (docs/qualisys.md, "The lab's marker set"): a triangle of three markers
 (lower, upper, back) on each shank and thigh, labelled
 ``<side>_<lo|up|back>_<segment>``, plus three hip markers ``left_hip``,
 ``right_hip``, ``back_hip``. Positions are in mm in the laboratory frame of

@@ -11,7 +11,7 @@ Two ways to choose a method's parameters, kept apart on purpose:
   simulated training study by ``gaitwatch tune legs --write``) was produced
   by this function.
 - :func:`optimise_per_trial`: the lab's way (``param_optimization.m``,
-  reference facts section 5): parameters optimised on the very trial that
+  docs/qualisys.md, "The lab's parameter optimisation"): parameters optimised on the very trial that
   is scored. Its RMSE is an optimistic bound, not a validation result, and
   benchmark lines produced with it are labelled ``...-optimised-per-trial``.
 

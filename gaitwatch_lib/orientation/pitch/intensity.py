@@ -1,4 +1,4 @@
-"""The lab's motion-intensity detectors FSD and LTSD (reference facts section 4).
+"""The lab's motion-intensity detectors FSD and LTSD (docs/lab-orientation.md, "Motion-intensity detectors FSD and LTSD").
 
 They mark the samples where the accelerometer is disturbed by motion, so that
 a gated filter (:func:`gaitwatch_lib.orientation.pitch.kalman.gated_kalman_pitch`) can

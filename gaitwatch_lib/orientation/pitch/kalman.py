@@ -521,7 +521,7 @@ def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanPara
                        intense_params: KalmanParams = DEFAULT_INTENSE, *, initial_pitch_deg=None,
                        initial_bias_dps=0.0, initial_bias_sd_dps=1.0, obs_valid=None,
                        smooth=False) -> PitchEstimate:
-    """Gated Kalman filter: parameters switched by a motion-intensity mask (reference facts section 4).
+    """Gated Kalman filter: parameters switched by a motion-intensity mask (docs/lab-orientation.md, "The gated Kalman filter").
 
     Parameters
     ----------

@@ -77,9 +77,9 @@ class LabKalmanParams:
         return self.beta * var_gyro, self.beta * var_acc, self.alpha * var_acc
 
 
-#: The lab's fixed leg parameters (reference facts, section 4).
+#: The lab's fixed leg parameters (docs/lab-orientation.md, "The lab's parameter values").
 LAB_LEG_KF = LabKalmanParams(alpha=1000.0, beta=0.001)
-#: The lab's default gating sets, calm and intense (reference facts section 4).
+#: The lab's default gating sets, calm and intense (docs/lab-orientation.md, "The lab's parameter values").
 LAB_GATED_CALM = LabKalmanParams(alpha=100.0, beta=0.001)
 LAB_GATED_INTENSE = LabKalmanParams(alpha=10000.0, beta=1e-5)
 
@@ -95,7 +95,7 @@ def _lab_variances(w, z):
 
 def lab_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: LabKalmanParams, *,
                      obs_valid=None) -> PitchEstimate:
-    """The lab's 2-state Kalman filter with its ``(alpha, beta)`` parametrisation (reference facts section 4).
+    """The lab's 2-state Kalman filter with its ``(alpha, beta)`` parametrisation (docs/lab-orientation.md, "The lab's 2-state Kalman filter").
 
     Parameters
     ----------

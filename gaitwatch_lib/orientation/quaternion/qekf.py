@@ -284,7 +284,7 @@ def quaternion_ekf(gyro_rps, acc_g, fs_hz, mag=None, saturated=None, *,
     same rotation), ``H = I`` and ``R = Xi Sigma Xi^T / 4`` (body-frame angle
     covariance ``Sigma``). Gain ``K = P^- (P^- + R)^{-1}`` (eq. 4.75) with a
     real matrix inverse (by cofactors of the 3x3 tangent form): the lab's
-    trunk EKF omitted the inverse, a defect (reference facts section 4). The
+    trunk EKF omitted the inverse, a defect (docs/lab-code-defects.md, D10). The
     state is normalised after each step. ``P`` stays in the tangent space of
     the unit sphere (``P q = 0``), ``P = Xi(q) C Xi(q)^T / 4`` with ``C`` the
     3x3 body-frame angle covariance, and the kernel propagates and updates
