@@ -9,6 +9,7 @@ simulate [--seed N] OUT      write a simulated study
 reports [--only NAMES]       build every report of the default study
 study run STUDY.toml         run a whole study
 reference check|update       compare the built reports with their reference outputs
+tune legs [--seed N]         tune the leg methods' parameters on a simulated training study
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ def main(argv=None) -> int:
         "reports": ("reports", "build every report of the default study"),
         "study": ("study", "run a study manifest"),
         "reference": ("reference", "compare built reports with the committed reference outputs"),
+        "tune": ("tune", "tune estimator parameters on training data (legs)"),
     }
     for name, (_mod, help_) in delegated.items():
         sub.add_parser(name, help=help_, add_help=False)

@@ -35,10 +35,5 @@ def main(argv: list[str]) -> int:
         print(f"gaitwatch bench: unknown benchmark {argv[0]!r}\n" + usage(), file=sys.stderr)
         return 2
     name = argv[0]
-    try:
-        mod = importlib.import_module(f"gaitwatch_lib.cli.bench.{name}")
-    except ModuleNotFoundError as exc:  # transitional: benchmarks whose command line is not yet here
-        if exc.name != f"gaitwatch_lib.cli.bench.{name}":
-            raise
-        mod = importlib.import_module(f"gaitwatch_lib.benchmarks.{name}")
+    mod = importlib.import_module(f"gaitwatch_lib.cli.bench.{name}")
     return int(mod.main(argv[1:]) or 0)

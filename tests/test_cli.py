@@ -1,0 +1,58 @@
+"""The command line: every command the README lists is a ``gaitwatch`` subcommand with a plain help text."""
+
+import re
+
+import pytest
+
+from gaitwatch_lib import cli
+from gaitwatch_lib.cli.bench import BENCHMARKS
+from gaitwatch_lib.paths import REPO_ROOT
+
+RST = re.compile(r"``|:(?:func|mod|class|data|meth|attr|obj|ref):`")
+
+HELPS = ([["--help"], ["inspect", "--help"], ["calibrate", "--help"], ["simulate", "--help"],
+          ["reports", "--help"], ["study", "--help"], ["study", "run", "--help"], ["reference", "--help"],
+          ["bench", "--help"], ["tune", "--help"], ["tune", "legs", "--help"]]
+         + [["calibrate", kind, "--help"] for kind in ("gyro", "acc2", "ellipsoid")]
+         + [["bench", name, "--help"] for name in BENCHMARKS])
+
+
+def _run(argv, capsys):
+    try:
+        status = cli.main(argv)
+    except SystemExit as exc:  # argparse's --help exits
+        status = exc.code
+    out = capsys.readouterr()
+    return status, out.out + out.err
+
+
+@pytest.mark.parametrize("argv", HELPS, ids=" ".join)
+def test_help_is_plain_text(argv, capsys):
+    status, text = _run(argv, capsys)
+    assert status == 0, text
+    assert "usage" in text.lower(), text
+    bad = RST.findall(text)
+    assert not bad, f"gaitwatch {' '.join(argv)}: raw reStructuredText in the help: {bad}\n{text}"
+
+
+def test_bench_help_lists_every_benchmark(capsys):
+    _, text = _run(["bench", "--help"], capsys)
+    for name in BENCHMARKS:
+        assert re.search(rf"^\s+{name}\s+\S", text, re.M), name
+
+
+def test_unknown_benchmark_is_refused_with_the_list(capsys):
+    status, text = _run(["bench", "nope"], capsys)
+    assert status == 2 and "unknown benchmark 'nope'" in text and "wagyromag" in text
+
+
+def test_every_command_in_the_readme_is_a_gaitwatch_subcommand():
+    """Commands the README shows run as `gaitwatch ...` (no `python -m gaitwatch_lib.X` module mains)."""
+    readme = (REPO_ROOT / "README.md").read_text()
+    assert "python -m gaitwatch_lib." not in readme
+    commands = re.findall(r"gaitwatch ([a-z]\w*)", readme)  # (upper-case words are placeholders)
+    known = {"inspect", "calibrate", "simulate", "reports", "study", "reference", "bench", "tune"}
+    unknown = {c for c in commands if c not in known and not c.startswith("_")} - {"lib"}
+    assert not unknown, unknown
+    for name in re.findall(r"gaitwatch bench ([a-z]\w*)", readme):
+        assert name in BENCHMARKS, name
