@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.orientation import leg_pitch as lp
+from gaitwatch_lib.orientation import leg_estimators, leg_pitch as lp
 from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, LEG_KF, METHODS, leg_pitch
 from gaitwatch_lib.orientation.methods import LEG, method as registered
 
@@ -100,3 +100,25 @@ def test_methods_without_parameters_refuse_them():
     w, a = _static(0.0, 100)
     with pytest.raises(ValueError, match="no parameters"):
         leg_pitch("acc", w, a, FS, params=LEG_KF)
+
+
+def test_kf_internals_are_the_kf_curves_filter():
+    """The orientation report draws the KF's internals from the same filter as its 'KF' curve."""
+    rng = np.random.default_rng(3)
+    w, a, _ = _rotating()
+    w, a = w + rng.normal(0, 1.0, w.size), a + rng.normal(0, 0.01, a.shape)
+    sat = np.zeros(w.size, bool)
+    sat[500:520] = True
+    est = leg_estimators.kf_estimate(w, a, FS, sat, params=LEG_KF)
+    assert np.array_equal(est.pitch_deg, leg_pitch("kf", w, a, FS, saturated=sat))
+    assert est.bias_dps.shape == est.innovation_deg.shape == w.shape and est.gain.shape == (w.size, 2)
+
+
+def test_intensity_detector_is_the_gated_kfs_gate():
+    rng = np.random.default_rng(4)
+    _, a = _static(10.0)
+    a = a + rng.normal(0, 0.02, a.shape) * (np.arange(a.shape[0]) > 1000)[:, None]
+    det = leg_estimators.intensity(a)
+    assert np.array_equal(det.mask, leg_estimators.intensity_mask(a))
+    assert det.mask[1200:].any() and not det.mask[:800].any()
+    assert np.array_equal(leg_estimators.intensity_input_g(a), np.hypot(a[:, 0], a[:, 1]))

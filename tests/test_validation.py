@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from gaitwatch_lib.reports import notebook
-from gaitwatch_lib.orientation.leg_pitch import METHODS
+from gaitwatch_lib.orientation import leg_estimators
+from gaitwatch_lib.orientation.figures import plot_kf_internals
+from gaitwatch_lib.orientation.leg_pitch import LEG_KF, METHODS
 from gaitwatch_lib.io.markers import MarkerData
 from gaitwatch_lib.io.qtm_mat import write_qtm_mat
 from gaitwatch_lib.io.qualisys import read_markers
-from gaitwatch_lib.validation.trial import SEGMENTS, load_truth_pitch, validate_trial
+from gaitwatch_lib.validation.trial import SEGMENTS, load_truth_bias, load_truth_pitch, validate_trial
 
 
 @pytest.fixture(scope="module")
@@ -97,3 +99,13 @@ def test_unexpected_frame_rate_is_flagged(study, tmp_path):
     tv = validate_trial(replace(tr, qualisys=_rewritten_capture(tmp_path, odd, "odd"), truth=None),
                         study.profile(), ["acc"])
     assert any("frame rate 10.0 Hz is unexpected" in p for p in tv.problems)
+
+
+def test_a_trial_without_truth_has_no_truth_bias_and_its_internals_still_draw(study):
+    """A real study has no truth files: the orientation report's KF figure must still draw."""
+    trial = replace(study.trials_of("normal_gait")[0], truth=None)
+    assert load_truth_bias(trial, "left_shank", study.profile()) is None
+    n = 400
+    est = leg_estimators.kf_estimate(np.zeros(n), np.tile([0.0, 1.0], (n, 1)), 200.0, params=LEG_KF)
+    fig = plot_kf_internals(np.arange(n) / 200.0, est, load_truth_bias(trial, "left_shank"))
+    assert len(fig.axes) == 4

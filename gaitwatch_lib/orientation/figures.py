@@ -40,7 +40,10 @@ def plot_against_reference(time_s, reference_deg, estimates: dict, title: str = 
 
 
 def plot_kf_internals(time_s, estimate, true_bias_dps=None, title: str = ""):
-    """The KF's internals: bias estimate (and the true bias), gain, innovation, angle SD."""
+    """The KF's internals: bias estimate (and the true bias, if given), gain, innovation, angle SD.
+
+    ``true_bias_dps`` is ``(time_s, bias_dps)`` or None (a real trial has no truth).
+    """
     t = np.asarray(time_s)
     fig, axes = new_figure(4, 1, 7.0, 6.0, sharex=True)
     axes[0, 0].plot(t, estimate.bias_dps, color=COLORS["kf"], label="estimated bias")

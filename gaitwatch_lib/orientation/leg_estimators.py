@@ -25,8 +25,8 @@ from gaitwatch_lib.orientation.params import GatedKalmanParams, InertialParams, 
 from gaitwatch_lib.orientation.peers import vqf_orientation
 from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
 from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
-from gaitwatch_lib.orientation.pitch.kalman import (KalmanParams, acc_norm_obs_noise_deg, gated_kalman_pitch,
-    kalman_pitch, smooth_pitch)
+from gaitwatch_lib.orientation.pitch.kalman import (KalmanParams, PitchEstimate, acc_norm_obs_noise_deg,
+    gated_kalman_pitch, kalman_pitch, smooth_pitch)
 from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams, lab_kalman_pitch
 from gaitwatch_lib.orientation.quaternion.mekf import MekfParams, mekf_orientation
 
@@ -106,19 +106,62 @@ def _valid(a, saturated):
     return ok
 
 
-def pitch_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: KalmanParams):
-    """The manual's 2-state KF (section 4.1.3) with physical noise ``params``, started from the quiet standing."""
+def kf_estimate(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: KalmanParams) -> PitchEstimate:
+    """The leg KF's whole estimate: angle, bias, gain, innovation and variance per sample.
+
+    The same filter, started the same way, as :func:`pitch_kf` (which returns
+    its ``pitch_deg``), for showing the filter's internals.
+
+    Parameters
+    ----------
+    gyro_y_dps : array_like, shape (n,)
+        Rate about the unit's Y axis, deg/s.
+    acc_xz_g : array_like, shape (n, 2)
+        Accelerometer X and Z, g.
+    fs_hz : float
+        Sampling rate, Hz.
+    saturated : array_like of bool, shape (n,), optional
+        Samples whose accelerometer is at its rails (not used as observations).
+    params : KalmanParams
+        The filter's noise parameters (e.g. the frozen ``leg_pitch.FROZEN_PARAMS["kf"]``).
+
+    Returns
+    -------
+    PitchEstimate
+        See :class:`gaitwatch_lib.orientation.pitch.kalman.PitchEstimate`.
+
+    Notes
+    -----
+    The angle starts at the accelerometer angle of the first 0.1 s (median)
+    and the bias at the median rate of the first second if the segment stood
+    still then (:func:`initial_bias_dps`), else 0.
+    """
     _checks.instance("params", params, KalmanParams)
     w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
     z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
     return kalman_pitch(w, z, fs_hz, params, initial_pitch_deg=_initial_pitch(a, fs_hz),
-                        initial_bias_dps=initial_bias_dps(w, fs_hz, a), obs_valid=_valid(a, saturated)).pitch_deg
+                        initial_bias_dps=initial_bias_dps(w, fs_hz, a), obs_valid=_valid(a, saturated))
+
+
+def pitch_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: KalmanParams):
+    """The manual's 2-state KF (section 4.1.3) with physical noise ``params``, started from the quiet standing."""
+    return kf_estimate(gyro_y_dps, acc_xz_g, fs_hz, saturated, params=params).pitch_deg
+
+
+def intensity_input_g(acc_xz_g) -> np.ndarray:
+    """The legs' intensity-detector input ``sqrt(a_x^2 + a_z^2)`` (g, shape (n,)); NaN samples read 1 g."""
+    a = np.asarray(acc_xz_g, dtype=float)
+    return np.nan_to_num(np.hypot(a[:, 0], a[:, 1]), nan=1.0)
+
+
+def intensity(acc_xz_g, threshold_db: float = LEG_FSD_THRESHOLD_DB):
+    """The lab's FSD motion-intensity detector on :func:`intensity_input_g` (legs: 3 dB); the whole result."""
+    return fsd_intensity(intensity_input_g(acc_xz_g), threshold_db=threshold_db)
 
 
 def intensity_mask(acc_xz_g, threshold_db: float = LEG_FSD_THRESHOLD_DB):
-    """The lab's FSD motion-intensity marker on ``sqrt(a_x^2 + a_z^2)`` (legs: 3 dB)."""
-    a = np.asarray(acc_xz_g, dtype=float)
-    return fsd_intensity(np.nan_to_num(np.hypot(a[:, 0], a[:, 1]), nan=1.0), threshold_db=threshold_db).mask
+    """The lab's FSD motion-intensity marker (per sample, bool) that gates :func:`pitch_gated_kf`."""
+    return intensity(acc_xz_g, threshold_db).mask
 
 
 def pitch_gated_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: GatedKalmanParams):

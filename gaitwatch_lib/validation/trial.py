@@ -302,11 +302,11 @@ def load_truth_bias(trial, unit: str, profile=None, axis: str = "y"):
     as the lab's 2013 constants differ from a unit's present ones) the rate
     is ``w_cal = (k_true / k) (w + bias) + (b_true - b) / k``, so the bias
     seen in the calibrated rate is ``(k_true / k) bias + (b_true - b) / k``.
-    ``(None, None)`` for a trial without truth.
+    None for a trial without truth (every real trial).
     """
     truth = _truth(trial)
     if truth is None:
-        return None, None
+        return None
 
     arr = truth["arrays"]
     k_axis = "xyz".index(axis)
