@@ -39,3 +39,19 @@ def test_every_module_named_in_the_readme_exists():
     for name in set(re.findall(r"`(\w+\.py)`", README)):
         hits = list((REPO_ROOT / "gaitwatch_lib").rglob(name)) + list(REPO_ROOT.glob(name))
         assert hits, f"README names {name}, which does not exist"
+    for path in set(re.findall(r"`((?:\w+/)+\w+\.py)`", README)):
+        assert (REPO_ROOT / "gaitwatch_lib" / path).exists() or (REPO_ROOT / path).exists(), path
+
+
+def test_the_readmes_layout_is_the_librarys():
+    """Every package and module the README's layout block names exists, and every package is named."""
+    block = README.split("```\ngaitwatch_lib/\n", 1)[1].split("```", 1)[0]
+    pkg = REPO_ROOT / "gaitwatch_lib"
+    named = set()
+    for line in block.splitlines():
+        m = re.match(r"  (\w+)/\s", line)  # a top-level package (sub-packages are indented further)
+        if m:
+            named.add(m.group(1))
+            assert (pkg / m.group(1)).is_dir(), m.group(1)
+    packages = {p.parent.name for p in pkg.glob("*/__init__.py")} | {"params"}
+    assert packages <= named, packages - named

@@ -9,6 +9,8 @@ filters) run in the same process so that their figures stand side by side.
 - ``speed``: samples per second of every estimator (``speed.py``)
 - ``gaitmap DIR``: foot IMUs against foot markers (``gaitmap.py``)
 - ``realism``: the lab's fixed KF against a simulated study's truth (``realism.py``)
+- ``calibration``: recovered against true constants on simulated manoeuvres, the BROAD sphere
+  (``calibration.py``: tables, not JSON)
 
 The data sets are read by :mod:`gaitwatch_lib.datasets`, the methods come from
 the registry (:mod:`gaitwatch_lib.orientation.methods`), every RMSE is
