@@ -149,23 +149,3 @@ def plot_calibrated_unit(signals, unit: str, title: str = ""):
     axes[1, 0].set_xlabel("time (s)")
     axes[0, 0].set_title(title or unit.replace("_", " "))
     return fig
-
-
-def plot_pitch_comparison(time_s, reference_deg, estimates: dict, title: str = "",
-                          reference_label: str = "Qualisys", ylabel: str = "pitch (deg)"):
-    """GaitWatch pitch against a reference (the manual's figures 5.3-5.22), error below."""
-    fig, axes = new_figure(2, 1, 7.0, 3.8, sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
-    ax, ax_err = axes[0, 0], axes[1, 0]
-    ax.plot(time_s, reference_deg, color=COLORS["qualisys"], lw=1.4, label=reference_label)
-    for label, est in estimates.items():
-        color = next((c for k, c in COLORS.items() if label.lower().startswith(k)), None)
-        ax.plot(time_s, est, lw=0.9, label=label, color=color)
-        ax_err.plot(time_s, est - reference_deg, lw=0.7, color=color)
-    ax.set_ylabel(ylabel)
-    ax.legend(loc="upper right", ncol=min(len(estimates) + 1, 4))
-    ax_err.set_ylabel("error (deg)")
-    ax_err.set_xlabel("time (s)")
-    ax_err.axhline(0, color="k", lw=0.5)
-    if title:
-        ax.set_title(title)
-    return fig

@@ -8,7 +8,7 @@ from gaitwatch_lib import cli
 from gaitwatch_lib.cli.bench import BENCHMARKS
 from gaitwatch_lib.paths import REPO_ROOT
 
-RST = re.compile(r"``|:(?:func|mod|class|data|meth|attr|obj|ref):`")
+RST = re.compile(r"``|:(?:func|mod|class|data|meth|attr|obj|ref):`|^-{3,}$|`\w[^`\n]*`", re.M)
 
 HELPS = ([["--help"], ["inspect", "--help"], ["calibrate", "--help"], ["simulate", "--help"],
           ["reports", "--help"], ["study", "--help"], ["study", "run", "--help"], ["reference", "--help"],

@@ -164,3 +164,17 @@ def test_command_lines_live_in_cli():
     bad = [name for name, path in MODULES.items()
            if not name.startswith("gaitwatch_lib.cli") and "argparse" in path.read_text()]
     assert not bad, bad
+
+
+def test_the_import_graph_is_really_read():
+    """The checks above would pass on an empty graph: known edges of every import form must be in it."""
+    assert sum(map(len, GRAPH.values())) > 200
+    known = [("gaitwatch_lib.cli.study", "gaitwatch_lib.reports.jobs"),                  # from a.b import c
+             ("gaitwatch_lib.reports.jobs", "gaitwatch_lib.reports.runner"),
+             ("gaitwatch_lib.io.qualisys", "gaitwatch_lib.io.markers"),
+             ("gaitwatch_lib.orientation.leg_estimators", "gaitwatch_lib._checks"),      # from gaitwatch_lib import _checks
+             ("gaitwatch_lib.cli", "gaitwatch_lib.cli.bench")]                          # package __init__
+    missing = [e for e in known if e[1] not in GRAPH.get(e[0], set())]
+    assert not missing, missing
+    # a lower stage importing a higher one is caught
+    assert _layer("gaitwatch_lib.io.recording") < _layer("gaitwatch_lib.validation.trial")

@@ -1,4 +1,4 @@
-"""Stage 2, finding the device's constants: axis identification and sensor calibration (manual ch. 2-3).
+"""Stage 3, finding the device's constants: axis identification and sensor calibration (manual ch. 2-3).
 
 Axis identification lives here rather than in :mod:`gaitwatch_lib.device`
 because it is made from the same manoeuvre recordings, with the same

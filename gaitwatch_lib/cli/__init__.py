@@ -1,7 +1,6 @@
 """The ``gaitwatch`` command line (also ``python -m gaitwatch_lib``).
 
-Commands
---------
+Commands:
 inspect PATH [--json]        describe a GaitWatch or Qualisys file
 bench NAME [ARGS]            benchmarks (gaitwatch bench --help lists them)
 calibrate KIND FILE ...      sensor calibration (gyro, acc2, ellipsoid)

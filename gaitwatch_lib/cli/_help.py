@@ -6,6 +6,7 @@ import re
 
 _ROLE = re.compile(r":(?:func|mod|class|data|meth|attr|obj|ref):`~?([^`]+)`")
 _LITERAL = re.compile(r"``([^`]+)``")
+_UNDERLINE = re.compile(r"^(\S[^\n]*)\n-{3,}$", re.M)
 
 
 def plain(doc: str | None) -> str:
@@ -17,4 +18,5 @@ def plain(doc: str | None) -> str:
     'gaitwatch reports: see gaitwatch_lib.reports.runner'
     """
     text = _ROLE.sub(lambda m: m.group(1), doc or "")
+    text = _UNDERLINE.sub(lambda m: m.group(1) + ":", text)  # numpydoc section headings
     return _LITERAL.sub(lambda m: m.group(1), text)

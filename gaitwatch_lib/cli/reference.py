@@ -19,7 +19,7 @@ def main(argv=None) -> int:
                     "(check), or make the built outputs the new reference (update).")
     parser.add_argument("action", choices=("check", "update"))
     parser.add_argument("--reports", default=None,
-                        help="a folder built by `gaitwatch reports` (default: reports/)")
+                        help="a folder built by 'gaitwatch reports' (default: reports/)")
     parser.add_argument("--partial", action="store_true",
                         help="check: compare only the reports that were built (gaitwatch reports --only ...)")
     args = parser.parse_args(argv)

@@ -18,7 +18,6 @@ and (trunk) magnetometer in Gauss, in the body frame of
 
 from __future__ import annotations
 
-import datetime as _dt
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -289,10 +288,6 @@ def profile_to_toml(p: DeviceProfile, comment: str = "") -> str:
 def write_profile(p: DeviceProfile, path, comment: str = "", overwrite: bool = False) -> Path:
     """Write a profile as TOML, atomically; it loads back equal (tested)."""
     return write_text_atomic(path, profile_to_toml(p, comment), overwrite=overwrite)
-
-
-def today_iso() -> str:
-    return _dt.date.today().isoformat()
 
 
 # --------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Stage 3, angles: orientation from the calibrated signals (manual ch. 4).
+"""Stage 4, angles: orientation from the calibrated signals (manual ch. 4).
 
 - :mod:`~gaitwatch_lib.orientation.pitch`: one-angle methods (integration, Kalman filters and their
   readable reference, the lab's filters, the lever arm, the intensity detectors)

@@ -1,4 +1,4 @@
-"""Stage 5, reports: executing the notebooks into HTML, a study's jobs, summary and paper outputs.
+"""Stage 6, reports: executing the notebooks into HTML, a study's jobs, summary and paper outputs.
 
 - :mod:`~gaitwatch_lib.reports.runner`: papermill execution, self-contained HTML, the index
 - :mod:`~gaitwatch_lib.reports.jobs`: which reports a study gets

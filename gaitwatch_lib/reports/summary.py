@@ -18,17 +18,23 @@ paper's numbers are the reports' numbers. Written under ``<out>/``:
 from __future__ import annotations
 
 import concurrent.futures as cf
+import hashlib
 import html
+import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from gaitwatch_lib.atomic import atomic_path, write_text_atomic
+from gaitwatch_lib.errors import GaitWatchError
+from gaitwatch_lib.reports.notebook import study_inputs
+from gaitwatch_lib.reports.provenance import sha256_file, source_fingerprint
 from gaitwatch_lib.figures import SEGMENT_TITLES, new_figure, save_figure
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 from gaitwatch_lib.tuning.legs import leave_one_out, optimise_each
 from gaitwatch_lib.validation.metrics import agreement, static_offset_deg
-from gaitwatch_lib.validation.trial import SEGMENTS, validate_trial
+from gaitwatch_lib.validation.trial import SEGMENTS, TrialValidation, validate_trial
 from gaitwatch_lib.validation.figures import METHOD_COLORS, SEGMENT_ORDER, plot_all_segments
 
 EXPERIMENT_ORDER = ("fast_walking", "jumping", "leg_swing", "freezing", "normal_gait")
@@ -37,9 +43,6 @@ LOO_METHODS = ("kf", "smoother")
 
 def _validate_or_flag(trial, prof, methods):
     """:func:`validate_trial`, or a result with no segments and the error in ``problems``."""
-    from gaitwatch_lib.errors import GaitWatchError
-    from gaitwatch_lib.validation.trial import TrialValidation
-
     try:
         return validate_trial(trial, prof, methods)
     except (GaitWatchError, OSError, ValueError, KeyError) as exc:
@@ -237,11 +240,6 @@ def summary_html(summary, sync) -> str:
 
 
 def _outputs_key(study) -> str:
-    import hashlib
-
-    from gaitwatch_lib.reports.notebook import study_inputs
-    from gaitwatch_lib.reports.provenance import sha256_file, source_fingerprint
-
     h = hashlib.sha256(source_fingerprint().encode())
     for p in study_inputs(study) + [t.truth for t in study.trials if t.truth is not None]:
         h.update(str(p).encode())
@@ -255,8 +253,6 @@ def write_study_outputs(study, out_dir, workers: int = 2, force: bool = False) -
     Skipped (the stored HTML returned) when the study's files and the library
     are unchanged since the outputs were written, unless ``force``.
     """
-    import json
-
     out = Path(out_dir)
     meta = out / "summary.json"
     key = _outputs_key(study)
@@ -268,8 +264,6 @@ def write_study_outputs(study, out_dir, workers: int = 2, force: bool = False) -
         except (OSError, ValueError, KeyError):
             pass
     vals = validate_study(study, workers=workers)
-    import sys
-
     for tv in vals:  # what the reports flag, on the console too
         for p in tv.problems:
             print(f"flagged: {tv.trial_id}: {p}", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""Stage 4, comparison with the reference: the Qualisys validation protocol (manual ch. 5).
+"""Stage 5, comparison with the reference: the Qualisys validation protocol (manual ch. 5).
 
 - :mod:`~gaitwatch_lib.validation.marker_pitch`: segment pitch from markers, marker gaps (5.1.1)
 - :mod:`~gaitwatch_lib.validation.synchronisation`: both systems on one time axis, from the signals
