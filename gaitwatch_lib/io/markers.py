@@ -122,7 +122,7 @@ class MarkerData:
                              f"(n_markers={len(labels)}, n_frames, 3)")
         p.flags.writeable = False
         object.__setattr__(self, "positions_mm", p)
-        object.__setattr__(self, "rate_hz", _checks.sampling_rate(self.rate_hz, name="rate_hz"))
+        object.__setattr__(self, "rate_hz", _checks.sampling_rate("rate_hz", self.rate_hz))
         object.__setattr__(self, "first_frame", int(self.first_frame))
         if self.residuals_mm is not None:
             r = np.array(self.residuals_mm, dtype=float)

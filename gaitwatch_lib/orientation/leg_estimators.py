@@ -42,7 +42,7 @@ def _inputs(gyro_y_dps, acc_xz_g, fs_hz):
     w = _checks.array_1d("gyro_y_dps", gyro_y_dps)
     a = _checks.array_nk("acc_xz_g", acc_xz_g, 2, "x, z")
     _checks.same_length(gyro_y_dps=w, acc_xz_g=a)
-    return w, a, _checks.sampling_rate(fs_hz)
+    return w, a, _checks.sampling_rate("fs_hz", fs_hz)
 
 
 def pitch_acc(gyro_y_dps, acc_xz_g, fs_hz, saturated=None):

@@ -49,7 +49,7 @@ def _inputs(gyro_rps, acc_g, fs_hz, mag):
     acc = _checks.array_n3("acc_g", acc_g)
     m = None if mag is None else _checks.array_n3("mag", mag)
     _checks.same_length(gyro_rps=gyr, acc_g=acc, mag=m)
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     _checks.min_samples("gyro_rps", gyr, 2)
     return gyr, acc, fs, m
 

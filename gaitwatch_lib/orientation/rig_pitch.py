@@ -86,7 +86,7 @@ class RigSignals:
     intense: np.ndarray
 
     def __post_init__(self):
-        _checks.sampling_rate(self.fs_hz)
+        _checks.sampling_rate("fs_hz", self.fs_hz)
         _checks.positive("gravity_ms2", self.gravity_ms2)
         n = _checks.same_length(pitch_rate_dps=_checks.array_1d("pitch_rate_dps", self.pitch_rate_dps, 2),
                                 acc_pitch_deg=_checks.array_1d("acc_pitch_deg", self.acc_pitch_deg),

@@ -54,7 +54,7 @@ def integrate_trapezoid(rate_dps, fs_hz, initial_deg=0.0):
     10.0
     """
     w = _checks.array_1d("rate_dps", rate_dps)
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     a0 = _checks.finite("initial_deg", initial_deg)
     out = np.empty(w.shape[0])
     if w.shape[0] == 0:

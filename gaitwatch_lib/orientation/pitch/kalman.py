@@ -146,7 +146,7 @@ def _initial_state(z, valid, initial_pitch_deg, initial_bias_dps):
 def _setup(gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
            initial_pitch_sd_deg, initial_bias_sd_dps):
     """Checked inputs and initial state shared by the single-parameter-set filters."""
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     params = _checks.instance("params", params, KalmanParams)
     w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)
     x0, b0 = _initial_state(z, valid, initial_pitch_deg, initial_bias_dps)
@@ -557,7 +557,7 @@ def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanPara
     >>> print(bool(est.pitch_deg[120] < 10.0))           # barely followed
     True
     """
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     calm = _checks.instance("calm", calm, KalmanParams)
     hot = _checks.instance("intense_params", intense_params, KalmanParams)
     w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)

@@ -139,7 +139,7 @@ def lab_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: LabKalmanParams, *,
     >>> print(est.pitch_deg.shape)
     (1000,)
     """
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     params = _checks.instance("params", params, LabKalmanParams)
     w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)
     qr = params.noise(*_lab_variances(w, z))
@@ -188,7 +188,7 @@ def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: LabKal
     >>> print(bool(est.gain[1500:, 0].mean() < est.gain[500:1000, 0].mean()))   # trusts z less
     True
     """
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     calm = _checks.instance("calm", calm, LabKalmanParams)
     hot = _checks.instance("intense_params", intense_params, LabKalmanParams)
     w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)

@@ -88,7 +88,7 @@ def lever_arm_acceleration_g(rate_dps, fs_hz, lever_arm_m, cutoff_hz, gravity_ms
     >>> print(np.round(a[50], 3))   # centripetal pi^2 m/s^2 towards the axis (-z)
     [ 0.    0.   -9.87]
     """
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     w = _checks.array_1d("rate_dps", rate_dps)
     p = np.asarray(lever_arm_m, dtype=float)
     if p.shape != (2,) or not np.all(np.isfinite(p)):

@@ -124,7 +124,7 @@ def prepare(gyro_rps, acc_g, fs_hz, mag=None, saturated=None):
     gyr = _checks.array_n3("gyro_rps", gyro_rps)
     acc = _checks.array_n3("acc_g", acc_g)
     n = _checks.same_length(gyro_rps=gyr, acc_g=acc)
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     if n < MIN_SAMPLES:
         raise ValueError(f"gyro_rps has {n} sample(s): at least {MIN_SAMPLES} samples are needed")
     if saturated is not None:

@@ -160,7 +160,7 @@ def integration_inputs(gyro_rps, fs_hz, q0, method):
     the unit start quaternion (identity by default).
     """
     gyr = _checks.array_n3("gyro_rps", gyro_rps)
-    fs = _checks.sampling_rate(fs_hz)
+    fs = _checks.sampling_rate("fs_hz", fs_hz)
     if gyr.shape[0] < 1:
         raise ValueError("gyro_rps is empty: at least 1 sample is needed")
     propagation_method("method", method)
