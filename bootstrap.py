@@ -5,7 +5,7 @@ Standard library only, so it runs on a fresh machine with nothing but Python:
 
     python3 bootstrap.py reports        # build every report from the default study
     python3 bootstrap.py test           # run the whole test suite
-    python3 bootstrap.py lab            # JupyterLab on notebooks/ with the project kernel
+    python3 bootstrap.py lab            # JupyterLab on the repository, the project kernel by default
     python3 bootstrap.py env [PROFILE]  # only create / update an environment
     python3 bootstrap.py run -- ARGS    # any `gaitwatch` command in the run environment
 
@@ -120,8 +120,56 @@ def ensure(profile: str = "run", quiet: bool = False) -> Path:
     if "--IPKernelApp.log_level=CRITICAL" not in doc["argv"]:
         doc["argv"].append("--IPKernelApp.log_level=CRITICAL")
         spec.write_text(json.dumps(doc, indent=1))
+    if profile == "teach":
+        write_teach_config(venv_dir)
     stamp.write_text(json.dumps({"fingerprint": fp, "profile": profile}))
     return py
+
+
+def write_teach_config(venv_dir: Path) -> Path:
+    """JupyterLab's server settings inside the teaching environment.
+
+    New notebooks get the project's kernel (the only one offered: a notebook
+    on the environment's generic ``python3`` kernel could not import the
+    library). The file lives in the environment (``etc/jupyter``), so it holds
+    however JupyterLab is started from it.
+    """
+    cfg = venv_dir / "etc" / "jupyter" / "jupyter_server_config.json"
+    cfg.parent.mkdir(parents=True, exist_ok=True)
+    doc = {"MappingKernelManager": {"default_kernel_name": KERNEL_NAME},
+           "KernelSpecManager": {"allowed_kernelspecs": [KERNEL_NAME]}}
+    cfg.write_text(json.dumps(doc, indent=1) + "\n")
+    return cfg
+
+
+def install_notebook_filter(py: Path, root: Path = ROOT) -> bool:
+    """Keep notebook outputs out of every commit: nbstripout as this checkout's git filter.
+
+    A notebook run in JupyterLab (which autosaves every 2 minutes) carries
+    its outputs, 1 MB and more; the filter strips them, and execution counts,
+    when a notebook is staged, so the repository keeps the sources only while
+    the student's working copy keeps what they ran. Installed in the
+    checkout's own git configuration (``nbstripout --install``:
+    ``filter.nbstripout`` in ``.git/config``, ``*.ipynb`` in
+    ``.git/info/attributes``), with the environment's Python, keeping the
+    cells' ids. Returns False
+    (and says so) when the project is not a git checkout.
+    """
+    if not (root / ".git").exists():
+        print("bootstrap: not a git checkout: notebook outputs are not stripped at commit", flush=True)
+        return False
+    run([py, "-m", "nbstripout", "--install"], cwd=root)
+    # the same filter, keeping the cells' ids (nbstripout renumbers them by default: every commit
+    # of a student's would rewrite every id of the sources)
+    strip = f'"{Path(py).as_posix()}" -m nbstripout --keep-id'
+    run(["git", "-C", root, "config", "filter.nbstripout.clean", strip])
+    run(["git", "-C", root, "config", "diff.ipynb.textconv", strip + " -t"])
+    return True
+
+
+def lab_command(py: Path, root: Path = ROOT) -> list:
+    """The JupyterLab command: rooted at the repository (notebooks, data and reports visible), opening notebooks/."""
+    return [py, "-m", "jupyterlab", f"--ServerApp.root_dir={root}", "--LabApp.default_url=/lab/tree/notebooks"]
 
 
 def main(argv: list[str]) -> int:
@@ -143,10 +191,10 @@ def main(argv: list[str]) -> int:
         return subprocess.call([str(py), "-m", "gaitwatch_lib", *rest], cwd=ROOT)
     if cmd == "lab":
         py = ensure("teach")
+        install_notebook_filter(py)
         env = dict(os.environ, JUPYTER_PATH=str(py.parent.parent / "share" / "jupyter"))
         extra = ["--allow-root"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []
-        return subprocess.call([str(py), "-m", "jupyterlab", "--notebook-dir", str(ROOT / "notebooks"),
-                                *extra, *rest], cwd=ROOT, env=env)
+        return subprocess.call([str(c) for c in lab_command(py)] + extra + list(rest), cwd=ROOT, env=env)
     print(__doc__)
     return 0 if cmd in ("help", "-h", "--help") else 2
 

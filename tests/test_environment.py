@@ -1,9 +1,11 @@
 """environment.toml and bootstrap.py: one declared environment, exactly pinned, installed as declared."""
 
 import importlib.metadata as md
+import json
 import subprocess
 import sys
 import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -68,3 +70,76 @@ def test_project_kernel_is_registered_inside_the_environment():
     specs = KernelSpecManager().find_kernel_specs()
     assert "gaitwatch" in specs
     assert specs["gaitwatch"].startswith(sys.prefix)
+
+
+# --------------------------------------------------------------------------
+# Teaching in JupyterLab: outputs never reach a commit, the lab sees the repository
+# --------------------------------------------------------------------------
+
+def _git(repo, *args, **kw):
+    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True, **kw)
+
+
+def _executed_notebook():
+    import nbformat
+
+    nb = nbformat.v4.new_notebook(metadata={"kernelspec": {"name": "gaitwatch", "display_name": "GaitWatch",
+                                                           "language": "python"}})
+    cell = nbformat.v4.new_code_cell("print(1)", id="cell-1")
+    cell.execution_count = 3
+    cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text="1\n" * 1000)]
+    nb.cells = [nbformat.v4.new_markdown_cell("# t", id="cell-0"), cell]
+    return nbformat.writes(nb)
+
+
+def test_notebook_outputs_are_stripped_when_staged(tmp_path):
+    """bootstrap.py lab installs nbstripout as the checkout's git filter: the index keeps the source only."""
+    import nbformat
+
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    _git(repo, "init", "-q")
+    assert bootstrap.install_notebook_filter(Path(sys.executable), repo)
+    (repo / "a.ipynb").write_text(_executed_notebook())
+    _git(repo, "add", "a.ipynb")
+    staged = nbformat.reads(_git(repo, "show", ":a.ipynb").stdout, as_version=4)
+    code = staged.cells[1]
+    assert code.outputs == [] and code.execution_count is None and code.source == "print(1)"
+    assert staged.metadata["kernelspec"]["name"] == "gaitwatch" and code.id == "cell-1"
+    worked = nbformat.read(repo / "a.ipynb", as_version=4)
+    assert worked.cells[1].outputs, "the student's working copy keeps what they ran"
+    assert "filter=nbstripout" in (repo / ".git" / "info" / "attributes").read_text()
+    # a clean source is staged byte for byte (the cells' ids kept)
+    clean = REPO_ROOT / "notebooks" / "orientation.ipynb"
+    (repo / "b.ipynb").write_bytes(clean.read_bytes())
+    _git(repo, "add", "b.ipynb")
+    assert _git(repo, "show", ":b.ipynb").stdout.encode() == clean.read_bytes()
+
+
+def test_the_filter_is_refused_outside_a_git_checkout(tmp_path, capsys):
+    assert not bootstrap.install_notebook_filter(Path(sys.executable), tmp_path)
+    assert "not a git checkout" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("path", sorted((REPO_ROOT / "notebooks").glob("*.ipynb")), ids=lambda p: p.stem)
+def test_the_filter_leaves_a_clean_source_as_it_is(path):
+    """Sources as committed pass the filter byte for byte (no spurious diffs after a student's commit)."""
+    out = subprocess.run([sys.executable, "-m", "nbstripout", "--keep-id"], input=path.read_bytes(), capture_output=True,
+                         check=True, timeout=60)
+    assert out.stdout == path.read_bytes()
+
+
+def test_checkpoints_are_ignored():
+    out = subprocess.run(["git", "-C", str(REPO_ROOT), "check-ignore", "-q",
+                          "notebooks/.ipynb_checkpoints/orientation-checkpoint.ipynb"])
+    assert out.returncode == 0
+
+
+def test_jupyterlab_sees_the_repository_and_offers_the_project_kernel(tmp_path):
+    cmd = [str(c) for c in bootstrap.lab_command(Path("py"), REPO_ROOT)]
+    assert f"--ServerApp.root_dir={REPO_ROOT}" in cmd  # notebooks/, data/ and reports/ in its file browser
+    assert "--LabApp.default_url=/lab/tree/notebooks" in cmd
+    cfg = json.loads(bootstrap.write_teach_config(tmp_path).read_text())
+    assert cfg["MappingKernelManager"]["default_kernel_name"] == bootstrap.KERNEL_NAME
+    assert cfg["KernelSpecManager"]["allowed_kernelspecs"] == [bootstrap.KERNEL_NAME]
+    assert (tmp_path / "etc" / "jupyter" / "jupyter_server_config.json").exists()

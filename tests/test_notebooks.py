@@ -19,7 +19,7 @@ import nbformat
 import pytest
 
 from gaitwatch_lib.reports import reference as reference_outputs, runner as reports
-from gaitwatch_lib.paths import notebooks_dir
+from gaitwatch_lib.paths import REPO_ROOT, notebooks_dir
 from gaitwatch_lib.reports.jobs import after_reports, study_jobs
 
 NOTEBOOKS = sorted(notebooks_dir().glob("*.ipynb"))
@@ -30,9 +30,30 @@ def test_there_are_notebooks():
     assert NOTEBOOKS, "no notebooks found"
 
 
+def _as_committed(path):
+    """The notebook as a commit would store it: through the checkout's clean filter, if it has one.
+
+    ``bootstrap.py lab`` installs nbstripout as the filter, so a notebook a
+    student ran in JupyterLab keeps its outputs in the working copy but not in
+    a commit; the hygiene checks judge what would be committed.
+    """
+    attr = subprocess.run(["git", "-C", str(REPO_ROOT), "check-attr", "filter", "--", str(path)],
+                          capture_output=True, text=True)
+    filt = attr.stdout.rsplit(": ", 1)[-1].strip() if attr.returncode == 0 else ""
+    if filt in ("", "unspecified", "unset"):
+        return nbformat.read(path, as_version=4)
+    clean = subprocess.run(["git", "-C", str(REPO_ROOT), "config", f"filter.{filt}.clean"],
+                           capture_output=True, text=True).stdout.strip()
+    if not clean:
+        return nbformat.read(path, as_version=4)
+    out = subprocess.run(clean, shell=True, input=path.read_bytes(), capture_output=True, check=True,
+                         cwd=REPO_ROOT, timeout=120)
+    return nbformat.reads(out.stdout.decode(), as_version=4)
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_hygiene(path):
-    nb = nbformat.read(path, as_version=4)
+    nb = _as_committed(path)
     nbformat.validate(nb)
     assert nb.metadata["kernelspec"]["name"] == "gaitwatch", "notebooks run on the project kernel"
     tagged = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
