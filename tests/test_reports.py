@@ -70,6 +70,9 @@ def test_run_job_builds_then_skips(tmp_path, monkeypatch):
     assert reports.run_job(job, out).status == "skipped"
     data.write_text("v2")  # an input changed: rebuilt
     assert reports.run_job(job, out).status == "built"
+    assert reports.run_job(job, out).status == "skipped"
+    monkeypatch.setattr(reports, "environment_fingerprint", lambda: "numpy==0.0.1")  # a pin changed: rebuilt
+    assert reports.run_job(job, out).status == "built"
     idx = reports.write_index([r1], out)
     assert "t.html" in idx.read_text()
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import functools
+import functools
 import hashlib
 import html
 import json
@@ -151,6 +152,23 @@ def record(inputs=(), parameters=None, timestamp: bool = True) -> Provenance:
         library_version=__version__, git_commit=git_commit(), inputs=files,
         parameters=_jsonable(dict(parameters or {})), packages=package_versions(),
         created=_dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat() if timestamp else "")
+
+
+@functools.lru_cache(maxsize=1)
+def environment_fingerprint() -> str:
+    """SHA-256 over the Python version and every installed distribution with its version.
+
+    Part of the cache key of results, beside :func:`source_fingerprint`: a
+    report computed with other package versions (a changed pin of
+    ``environment.toml``) is rebuilt, not kept.
+    """
+    from importlib import metadata
+
+    dists = sorted({(d.metadata["Name"] or "").lower().replace("_", "-") + "==" + d.version
+                    for d in metadata.distributions()})
+    h = hashlib.sha256(platform.python_version().encode())
+    h.update("\n".join(dists).encode())
+    return h.hexdigest()
 
 
 def source_fingerprint() -> str:

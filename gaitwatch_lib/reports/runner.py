@@ -30,7 +30,7 @@ from pathlib import Path
 
 from gaitwatch_lib.atomic import write_text_atomic
 from gaitwatch_lib.paths import notebooks_dir, reports_dir
-from gaitwatch_lib.reports.provenance import record, sha256_file, source_fingerprint
+from gaitwatch_lib.reports.provenance import environment_fingerprint, record, sha256_file, source_fingerprint
 
 KERNEL_NAME = "gaitwatch"
 
@@ -148,6 +148,7 @@ def _cache_key(job: ReportJob) -> str:
         h.update(str(p).encode())
         h.update(sha256_file(p).encode())
     h.update(source_fingerprint().encode())
+    h.update(environment_fingerprint().encode())  # a changed pin rebuilds the report
     return h.hexdigest()
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from gaitwatch_lib.atomic import atomic_path, write_text_atomic
 from gaitwatch_lib.errors import GaitWatchError
 from gaitwatch_lib.reports.notebook import study_inputs
-from gaitwatch_lib.reports.provenance import sha256_file, source_fingerprint
+from gaitwatch_lib.reports.provenance import environment_fingerprint, sha256_file, source_fingerprint
 from gaitwatch_lib.figures import SEGMENT_TITLES, new_figure, save_figure
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 from gaitwatch_lib.tuning.legs import leave_one_out, optimise_each
@@ -241,6 +241,7 @@ def summary_html(summary, sync) -> str:
 
 def _outputs_key(study) -> str:
     h = hashlib.sha256(source_fingerprint().encode())
+    h.update(environment_fingerprint().encode())  # a changed pin recomputes the outputs
     for p in study_inputs(study) + [t.truth for t in study.trials if t.truth is not None]:
         h.update(str(p).encode())
         h.update(sha256_file(p).encode())
