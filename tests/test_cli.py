@@ -1,5 +1,6 @@
 """The command line: every command the README lists is a ``gaitwatch`` subcommand with a plain help text."""
 
+import json
 import re
 
 import pytest
@@ -7,6 +8,7 @@ import pytest
 from gaitwatch_lib import cli
 from gaitwatch_lib.cli.bench import BENCHMARKS
 from gaitwatch_lib.paths import REPO_ROOT
+from gaitwatch_lib.strict_json import dumps_strict
 
 RST = re.compile(r"``|:(?:func|mod|class|data|meth|attr|obj|ref):`|^-{3,}$|`\w[^`\n]*`", re.M)
 
@@ -56,3 +58,14 @@ def test_every_command_in_the_readme_is_a_gaitwatch_subcommand():
     assert not unknown, unknown
     for name in re.findall(r"gaitwatch bench ([a-z]\w*)", readme):
         assert name in BENCHMARKS, name
+
+
+def test_json_output_is_strict(tmp_path, capsys):
+    """--json prints RFC 8259 JSON: a non-finite number becomes null, never NaN or Infinity."""
+    text = dumps_strict({"a": float("nan"), "b": [float("-inf"), 1.5], "c": {"d": float("inf")}})
+    assert json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard constant {c}")) == \
+        {"a": None, "b": [None, 1.5], "c": {"d": None}}
+    rec = REPO_ROOT / "data" / "default_study" / "qualisys"
+    path = sorted(rec.iterdir())[0]
+    assert cli.main(["inspect", str(path), "--json"]) == 0
+    json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"non-standard constant {c}"))

@@ -14,7 +14,7 @@ from gaitwatch_lib.paths import PACKAGE_DIR
 
 #: The stages, lowest first. A module may import modules of its own stage or of lower ones.
 LAYERS = (
-    ("base", ("gaitwatch_lib", "conventions", "errors", "_checks", "paths", "atomic", "figures")),
+    ("base", ("gaitwatch_lib", "conventions", "errors", "_checks", "paths", "atomic", "figures", "strict_json")),
     ("io", ("io",)),                        # raw recordings
     ("device", ("device",)),                # channel map and calibration constants
     ("study", ("study_manifest",)),         # a study: recordings, trials, device profile

@@ -1,11 +1,16 @@
 """The report machinery: MathML, self-contained HTML, skipping unchanged reports."""
 
 import json
+import signal
+import subprocess
+import sys
+import time
 
 import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
+from gaitwatch_lib.paths import REPO_ROOT
 from gaitwatch_lib.reports import runner as reports
 from gaitwatch_lib.reports.provenance import record, sha256_file
 
@@ -86,3 +91,25 @@ def test_failed_notebook_is_reported(tmp_path, monkeypatch):
     monkeypatch.setattr(reports, "notebooks_dir", lambda: nbdir)
     (res,) = reports.run_jobs([reports.ReportJob("f.ipynb", "f")], tmp_path / "out")
     assert res.status == "failed" and "bad input file x.mat" in res.error
+
+
+def test_one_ctrl_c_stops_a_study_run_within_seconds(tmp_path):
+    """SIGINT during `gaitwatch study run`: exit 130 in seconds, no traceback, an index that says so."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "gaitwatch_lib", "study", "run",
+                             str(REPO_ROOT / "data" / "default_study" / "study.toml"), "--out", str(out),
+                             "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not list(out.glob(".*.tmp")) and not list(out.glob("*.ipynb")):
+        time.sleep(0.2)  # wait until the build is under way (kernels started, outputs being written)
+    time.sleep(3)
+    proc.send_signal(signal.SIGINT)
+    t0 = time.time()
+    _, err = proc.communicate(timeout=60)
+    assert time.time() - t0 < 10, "one Ctrl-C must stop the build within seconds"
+    assert proc.returncode == 130, err[-2000:]
+    assert "Traceback" not in err, err[-3000:]
+    assert "interrupted" in err
+    assert not (out / "summary.csv").exists(), "no summary claims a complete study"
+    assert "INTERRUPTED" in (out / "index.html").read_text()
+    assert not list(out.glob(".*.tmp")), "no half-written output left behind"

@@ -9,6 +9,7 @@ reports [--only NAMES]       build every report of the default study
 study run STUDY.toml         run a whole study
 reference check|update       compare the built reports with their reference outputs
 tune legs [--seed N]         tune the leg methods' parameters on a simulated training study
+tune wagyromag DIR           tune the pitch rig methods' parameters on the Wagyromag's trials 01-08
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def main(argv=None) -> int:
         "reports": ("reports", "build every report of the default study"),
         "study": ("study", "run a study manifest"),
         "reference": ("reference", "compare built reports with the committed reference outputs"),
-        "tune": ("tune", "tune estimator parameters on training data (legs)"),
+        "tune": ("tune", "tune estimator parameters on training data (legs, wagyromag)"),
     }
     for name, (_mod, help_) in delegated.items():
         sub.add_parser(name, help=help_, add_help=False)
@@ -57,6 +58,9 @@ def main(argv=None) -> int:
         except (ValueError, FileNotFoundError, FileExistsError, KeyError) as exc:
             print(f"gaitwatch {argv[0]}: error: {exc}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt:
+            print(f"gaitwatch {argv[0]}: interrupted", file=sys.stderr)
+            return 130
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import json
-
+from gaitwatch_lib.strict_json import dumps_strict
 from gaitwatch_lib.io.inspect_file import describe_file
 
 
 def _cmd_inspect(args) -> int:
     info = describe_file(args.path)
     if args.json:
-        print(json.dumps(info, default=str))
+        print(dumps_strict(info))
     else:
         for k, v in info.items():
             if isinstance(v, (list, tuple)) and len(v) > 8:

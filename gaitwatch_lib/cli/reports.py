@@ -16,6 +16,8 @@ def main(argv=None) -> int:
     parser.add_argument("--only", default=None, help="comma-separated report names")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--force", action="store_true", help="rebuild even if nothing changed")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object with every report's status on stdout (strict JSON)")
     args = parser.parse_args(argv)
     return run_study(args.study, args.out, args.workers, args.force,
-                     only=args.only.split(",") if args.only else None)
+                     only=args.only.split(",") if args.only else None, as_json=args.json)

@@ -23,5 +23,9 @@ def main(argv) -> int:
     p.add_argument("--out", default=None, help="output folder (default: reports/ or reports/<study>/)")
     p.add_argument("--workers", type=int, default=2, help="reports built at once (default 2)")
     p.add_argument("--force", action="store_true", help="rebuild reports even if nothing changed")
+    p.add_argument("--only", default=None, help="comma-separated report names (as in the index)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object with every report's status on stdout (strict JSON)")
     args = parser.parse_args(argv)
-    return run_study(args.manifest, args.out, args.workers, args.force)
+    return run_study(args.manifest, args.out, args.workers, args.force,
+                     only=args.only.split(",") if args.only else None, as_json=args.json)

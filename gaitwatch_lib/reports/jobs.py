@@ -12,8 +12,9 @@ import time
 from pathlib import Path
 
 from gaitwatch_lib.reports.notebook import study_inputs
+from gaitwatch_lib.strict_json import dumps_strict
 from gaitwatch_lib.paths import REPO_ROOT, default_study_manifest, reports_dir, resolve
-from gaitwatch_lib.reports.runner import ReportJob, kept_result, run_jobs, write_index
+from gaitwatch_lib.reports.runner import BuildInterrupted, ReportJob, kept_result, run_jobs, write_index
 from gaitwatch_lib.study_manifest import load_study
 from gaitwatch_lib.reports.summary import write_study_outputs
 
@@ -110,8 +111,22 @@ class _Progress:
             self.bar.close()
 
 
-def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False, only=None) -> int:
-    """Build a study's reports (default: the default study into ``reports/``); return the exit status."""
+def _json_report(study, out, results, seconds: float, status: str) -> dict:
+    return {"study": study.name, "manifest": str(study.path), "out": str(out), "status": status,
+            "seconds": round(seconds, 2), "index": str(out / "index.html"),
+            "reports": [{"name": r.job.name, "status": r.status, "seconds": round(r.seconds, 2),
+                         "html": str(r.html_path), "error": (r.error.strip().splitlines() or [""])[-1]}
+                        for r in results]}
+
+
+def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False, only=None,
+              as_json: bool = False) -> int:
+    """Build a study's reports (default: the default study into ``reports/``); return the exit status.
+
+    With ``as_json`` one JSON object on stdout lists every report's status
+    (``built``, ``skipped``, ``failed``), the study's status (``complete``,
+    ``failed``, ``interrupted``) and where the outputs are.
+    """
     manifest = resolve(manifest) if manifest else default_study_manifest()
     study = load_study(manifest)
     out = Path(out_dir).resolve() if out_dir else default_out_dir(manifest)
@@ -127,6 +142,20 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
     progress = _Progress(len(jobs))
     try:
         results = run_jobs(jobs, out, workers=workers, force=force, progress=progress)
+    except BuildInterrupted as stop:
+        progress.close()
+        done = {r.job.name: r for r in stop.results if r.status != "failed"}
+        listed = [done.get(j.name) for j in all_jobs]
+        write_index([r for r in listed if r is not None], out,
+                    title=f"{study.name}: INTERRUPTED build ({len(done)} of {len(jobs)} reports; no summary)",
+                    extra_html="<p class='failed'>This build was interrupted: only the reports listed were "
+                               "built by it; summary.csv and paper/ were not updated. Run it again to "
+                               "complete it.</p>")
+        print(f"{study.name}: interrupted after {len(done)} of {len(jobs)} reports; summary.csv and paper/ "
+              f"not updated; {out / 'index.html'} says so", file=sys.stderr)
+        if as_json:
+            print(dumps_strict(_json_report(study, out, stop.results, time.perf_counter() - t0, "interrupted")))
+        return 130
     finally:
         progress.close()
     extra = after_reports(results, out, manifest, force=force)
@@ -144,5 +173,6 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
     if failed:
         print("failures:\n" + "\n".join(f"  {r.job.name}: {(r.error.strip().splitlines() or [''])[-1]}"
                                         for r in failed), file=sys.stderr)
-        return 1
-    return 0
+    if as_json:
+        print(dumps_strict(_json_report(study, out, results, wall, "failed" if failed else "complete")))
+    return 1 if failed else 0

@@ -19,6 +19,7 @@ every report of the default study; ``reports/index.html`` links them.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import copy
 import hashlib
 import html
@@ -243,14 +244,46 @@ def run_jobs(jobs, out_dir=None, workers: int = 2, force: bool = False, progress
     if dup:
         raise ValueError(f"report names must be unique; repeated: {sorted(dup)}")
     results: dict[str, ReportResult] = {}
-    with cf.ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+    pool = cf.ThreadPoolExecutor(max_workers=max(1, workers))
+    try:
         futures = {pool.submit(run_job, j, out_dir, force): j for j in jobs}
         for fut in cf.as_completed(futures):
             r = fut.result()
             results[r.job.name] = r
             if progress:
                 progress(r, len(results), len(jobs))
+    except KeyboardInterrupt:
+        # one Ctrl-C stops the build within seconds: queued reports are cancelled and the running
+        # ones' kernels stopped (their notebooks then fail at once); nothing half-written is kept,
+        # since every output is written atomically after its notebook ran
+        pool.shutdown(wait=False, cancel_futures=True)
+        _stop_kernels()
+        pool.shutdown(wait=True)
+        raise BuildInterrupted([results[n] for n in names if n in results]) from None
+    pool.shutdown(wait=True)
     return [results[n] for n in names]
+
+
+class BuildInterrupted(KeyboardInterrupt):
+    """A build stopped by Ctrl-C; ``results`` holds the reports that finished before it."""
+
+    def __init__(self, results):
+        super().__init__("interrupted")
+        self.results = results
+
+
+def _stop_kernels() -> None:
+    """Terminate this process's child processes (the notebooks' kernels), then kill what remains."""
+    import psutil  # an ipykernel dependency; only needed here
+
+    children = psutil.Process().children(recursive=True)
+    for c in children:
+        with contextlib.suppress(psutil.Error):
+            c.terminate()
+    _, alive = psutil.wait_procs(children, timeout=3)
+    for c in alive:
+        with contextlib.suppress(psutil.Error):
+            c.kill()
 
 
 # --------------------------------------------------------------------------
