@@ -227,8 +227,37 @@ def to_counts(measured: dict, profile: DeviceProfile, n: int) -> np.ndarray:
     return np.clip(np.rint(counts), -32768, 32767).astype(np.int16)
 
 
+@dataclass(frozen=True)
+class RecordingErrors:
+    """Every sensor error the model put into one recording, per ``(unit, sensor)`` (for evaluations).
+
+    What an evaluation of a calibration needs to know of the simulated
+    sensors (:func:`simulate_units` with ``keep_errors=True``,
+    :func:`~gaitwatch_lib.simulate.manoeuvres.simulate_manoeuvre` with
+    ``return_errors=True``); the counts are the same with or without it.
+
+    Attributes
+    ----------
+    bias : dict (unit, sensor) -> ndarray, shape (n, 3)
+        Bias: turn-on bias plus random walk, physical units (g, deg/s,
+        Gauss), at 200 Hz (as ``info["bias"]`` of :func:`simulate_units`).
+    error : dict (unit, sensor) -> ndarray, shape (n, 3)
+        Total error ``y - (C x)[::DECIMATE]``: the measurement ``y``
+        (saturated, not quantised) minus the ideal signal ``x`` through the
+        cross-axis matrix ``C``, sampled at 200 Hz; physical units. Bias and
+        noise (white and flicker), plus the anti-alias filter's effect and
+        saturation, both nil at rest.
+    cross : dict (unit, sensor) -> ndarray, shape (3, 3)
+        The sensor's cross-axis / misalignment matrix ``C`` (:class:`SensorErrors`).
+    """
+
+    bias: dict
+    error: dict
+    cross: dict
+
+
 def simulate_units(poses: dict, profile: DeviceProfile, rng: np.random.Generator, noise_scale: float,
-                   field_n: np.ndarray, device_seed: int = 0):
+                   field_n: np.ndarray, device_seed: int = 0, keep_errors: bool = False):
     """Counts of all units from their poses.
 
     Parameters
@@ -244,6 +273,9 @@ def simulate_units(poses: dict, profile: DeviceProfile, rng: np.random.Generator
     device_seed : int, default 0
         Seed of the device's fixed properties (cross-axis matrices,
         saturation levels): the same in every recording of one device.
+    keep_errors : bool, default False
+        Also return every sensor's total error and cross-axis matrix
+        (``info["errors"]``); draws nothing more, the counts are the same.
 
     Returns
     -------
@@ -251,9 +283,22 @@ def simulate_units(poses: dict, profile: DeviceProfile, rng: np.random.Generator
     info : dict
         ``bias[(unit, sensor)]`` (n_gw, 3) true biases (physical units),
         ``saturated[(unit, sensor)]`` bool (n_gw,), ``clip`` levels,
-        ``ideal[(unit, sensor)]`` the error-free 200 Hz signals.
+        ``ideal[(unit, sensor)]`` the error-free 200 Hz signals; with
+        ``keep_errors``, ``errors``: a :class:`RecordingErrors`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gaitwatch_lib.simulate.device import true_device_profile
+    >>> still = (np.tile(np.eye(3), (50, 1, 1)), np.zeros((50, 3)))
+    >>> poses = {u: still for u in ("left_shank", "left_arm", "trunk")}
+    >>> counts, info = simulate_units(poses, true_device_profile(1), np.random.default_rng(0), 1.0,
+    ...                               earth_field_n(0.0), keep_errors=True)
+    >>> e = info["errors"]
+    >>> print(counts.shape, e.error[("trunk", "gyro")].shape, e.cross[("trunk", "mag")].shape)
+    (10, 23) (10, 3) (3, 3)
     """
-    measured, biases, sat, clips, ideal_gw = {}, {}, {}, {}, {}
+    measured, biases, sat, clips, ideal_gw, total, cross = {}, {}, {}, {}, {}, {}, {}
     for unit, (R, p) in poses.items():
         sig = ideal_signals(R, p, field_n if unit == "trunk" else None)
         sensors = {"gyro": sig.gyro_dps}
@@ -271,5 +316,12 @@ def simulate_units(poses: dict, profile: DeviceProfile, rng: np.random.Generator
             sat[(unit, sensor)] = np.any(np.abs(y) >= err.clip, axis=1)
             clips[(unit, sensor)] = err.clip
             ideal_gw[(unit, sensor)] = x[::DECIMATE]
+            if keep_errors:
+                # what the model added: the measurement minus the ideal signal through the cross-axis matrix
+                total[(unit, sensor)] = y - (x @ err.cross.T)[::DECIMATE]
+                cross[(unit, sensor)] = np.array(err.cross)
     n = next(iter(measured.values())).shape[0]
-    return to_counts(measured, profile, n), dict(bias=biases, saturated=sat, clip=clips, ideal=ideal_gw)
+    info = dict(bias=biases, saturated=sat, clip=clips, ideal=ideal_gw)
+    if keep_errors:
+        info["errors"] = RecordingErrors(bias=biases, error=total, cross=cross)
+    return to_counts(measured, profile, n), info

@@ -263,7 +263,7 @@ def _random_motion(n: int, t0_s: float, rng: np.random.Generator) -> np.ndarray:
 
 
 def simulate_manoeuvre(name: str, seed: int, noise_scale: float = 1.0,
-                       device: DeviceProfile | None = None):
+                       device: DeviceProfile | None = None, return_errors: bool = False):
     """Simulate one manoeuvre recording of manual chapter 2 or 3.
 
     Parameters
@@ -276,6 +276,10 @@ def simulate_manoeuvre(name: str, seed: int, noise_scale: float = 1.0,
         Multiplies every sensor noise and bias level (2 = twice as noisy).
     device : DeviceProfile, optional
         The device's TRUE constants (default :func:`true_device_profile` of ``seed``).
+    return_errors : bool, default False
+        Also return the per-sample errors the sensor model added (for an
+        evaluation that compares a calibration with the truth); the
+        recording and the truth are the same with or without them.
 
     Returns
     -------
@@ -288,13 +292,21 @@ def simulate_manoeuvre(name: str, seed: int, noise_scale: float = 1.0,
         [(t0, t1, label, angle_deg)], ``gyro_bias_dps`` {unit: (n, 3)} and
         ``acc_bias_g`` {unit: (n, 3)} true biases, ``saturated``, ``device``
         (the DeviceProfile of the true constants), ``seed``, ``noise_scale``.
+    errors : RecordingErrors
+        Only with ``return_errors``: every sensor's bias, total error (bias
+        and noise) and cross-axis matrix
+        (:class:`~gaitwatch_lib.simulate.imu.RecordingErrors`).
 
     Examples
     --------
+    >>> import numpy as np
     >>> from gaitwatch_lib.simulate.manoeuvres import simulate_manoeuvre
     >>> rec, truth = simulate_manoeuvre("calib_left_shank_gyro_y", seed=3)
     >>> print(len([t for t in truth["turns"] if t[3] > 0]), rec.fs_hz)
     5 200.0
+    >>> rec2, _, errors = simulate_manoeuvre("calib_left_shank_gyro_y", seed=3, return_errors=True)
+    >>> print(np.array_equal(rec2.counts, rec.counts), errors.error[("left_shank", "gyro")].shape[0] == rec.n_samples)
+    True True
     """
     if name not in MANOEUVRE_INFO:
         raise ValueError(f"name={name!r}: not a manoeuvre; choose one of {list(MANOEUVRES)}")
@@ -334,7 +346,7 @@ def simulate_manoeuvre(name: str, seed: int, noise_scale: float = 1.0,
     poses = {u: poses[u] for u in ALL_UNITS}
     heading = rng.uniform(0, 360)
     counts, info = simulate_units(poses, device, rng, noise_scale, earth_field_n(heading),
-                                  device_seed=seed)
+                                  device_seed=seed, keep_errors=return_errors)
     header = make_header(n_gw, FS_GW_HZ, start=STUDY_START, file_number=0)
     rec = GaitWatchRecording(header=header, counts=counts)
     sl = slice(None, None, DECIMATE)
@@ -351,4 +363,6 @@ def simulate_manoeuvre(name: str, seed: int, noise_scale: float = 1.0,
         saturated={f"{u}/{s}": v for (u, s), v in info["saturated"].items()},
         heading_deg=float(heading), device=device,
     )
+    if return_errors:
+        return rec, truth, info["errors"]
     return rec, truth
