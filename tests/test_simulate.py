@@ -5,18 +5,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gaitwatch_lib.benchmarks.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, recording_realism, trial_realism
+from gaitwatch_lib.cli.simulate import main as simulate_main
 from gaitwatch_lib.conventions import leg_pitch_from_acc_deg
 from gaitwatch_lib.device.profile import LEG_UNITS, calibrate_recording, default_profile
 from gaitwatch_lib.paths import default_study_manifest
 from gaitwatch_lib.io.qtm_mat import write_qtm_mat
 from gaitwatch_lib.validation.marker_pitch import line_pitch_deg
-from gaitwatch_lib.io.recording import read_gaitwatch_mat, write_gaitwatch_mat
+from gaitwatch_lib.io.recording import GaitWatchRecording, make_header, read_gaitwatch_mat, write_gaitwatch_mat
 from gaitwatch_lib.simulate import simulate_trial, true_device_profile
 from gaitwatch_lib.simulate.body import G_MS2, rot_y
-from gaitwatch_lib.simulate.imu import FS_GW_HZ, ideal_signals, simulate_units, earth_field_n
+from gaitwatch_lib.simulate.imu import (FS_GW_HZ, SENSOR_SPECS, ideal_signals, simulate_units, earth_field_n,
+    kind_of)
 from gaitwatch_lib.simulate.manoeuvres import MANOEUVRE_INFO, MANOEUVRES, simulate_manoeuvre
-from gaitwatch_lib.simulate.study import load_truth, write_trial_truth
-from gaitwatch_lib.study_manifest import load_study
+from gaitwatch_lib.simulate.study import load_truth, subject_anthropometry, trial_start, write_trial_truth
+from gaitwatch_lib.study_manifest import EXPERIMENTS, load_study
 
 SEED = 20131210
 
@@ -60,9 +63,6 @@ def test_different_seed_gives_different_data():
 
 def test_committed_default_study_is_what_the_code_generates():
     """Regenerate one manoeuvre and one trial of the default study: identical counts."""
-    from gaitwatch_lib.simulate.study import subject_anthropometry, trial_start
-    from gaitwatch_lib.study_manifest import EXPERIMENTS
-
     study = load_study(default_study_manifest())
     rec, _ = simulate_manoeuvre("calib_left_shank_gyro_y", SEED)
     committed = read_gaitwatch_mat(study.recording("calib_left_shank_gyro_y").gaitwatch)
@@ -112,8 +112,6 @@ def test_unit_at_rest_reads_plus_one_g_on_z_and_pitch_zero():
 
 
 def _rec(counts):
-    from gaitwatch_lib.io.recording import GaitWatchRecording, make_header
-
     return GaitWatchRecording(make_header(counts.shape[0], FS_GW_HZ), counts)
 
 
@@ -316,14 +314,37 @@ def test_magnetometer_turn_keeps_the_vertical_axis_constant():
     assert np.argmin(spans) == 2 and spans[0] > 0.3 and spans[1] > 0.3
 
 
+def test_manoeuvre_returns_the_errors_its_sensors_added():
+    """return_errors: the same recording and truth, plus every sensor's bias, total error and cross-axis matrix."""
+    rec, truth = simulate_manoeuvre("calib_trunk_acc", 4)
+    rec2, truth2, errors = simulate_manoeuvre("calib_trunk_acc", 4, return_errors=True)
+    np.testing.assert_array_equal(rec.counts, rec2.counts)
+    for u, b in truth["gyro_bias_dps"].items():
+        np.testing.assert_array_equal(truth2["gyro_bias_dps"][u], b)
+        np.testing.assert_array_equal(errors.bias[(u, "gyro")], b)
+    assert set(errors.error) == set(errors.bias) == set(errors.cross) and ("trunk", "mag") in errors.error
+    assert all(e.shape == (rec.n_samples, 3) for e in errors.error.values())
+    # a unit lying still on the table: its error is its bias plus noise of the specified RMS
+    spec = SENSOR_SPECS[kind_of("left_shank", "gyro")]
+    noise = errors.error[("left_shank", "gyro")] - errors.bias[("left_shank", "gyro")]
+    rms = np.hypot(spec["white"], spec["flicker"])
+    assert np.all((0.8 * rms < noise.std(axis=0)) & (noise.std(axis=0) < 1.2 * rms)), noise.std(axis=0)
+    # the trunk accelerometer's misalignment is a small pure rotation (its non-orthogonality is in S)
+    C = errors.cross[("trunk", "acc")]
+    np.testing.assert_allclose(C @ C.T, np.eye(3), atol=1e-12)
+    assert 0 < np.max(np.abs(C - np.eye(3))) < 0.05
+    # without the flag nothing more is computed
+    _, info = simulate_units({"trunk": (np.tile(np.eye(3), (50, 1, 1)), np.zeros((50, 3)))}, default_profile(),
+                             np.random.default_rng(0), 1.0, earth_field_n(0.0))
+    assert "errors" not in info
+
+
 # --------------------------------------------------------------------------
 # THE REALISM TEST: the lab's fixed KF on the committed default study
 # --------------------------------------------------------------------------
 
 def test_realism_lab_kf_errors_match_the_lab_treadmill_study():
     """docs/results-to-beat.md, "Treadmill study" (4 km/h, mean of 4 leg segments): acc 22.48, KF 4.36 deg; each within 2x."""
-    from gaitwatch_lib.benchmarks.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, trial_realism
-
     study = load_study(default_study_manifest())
     profile = study.profile()
     for exp in ("normal_gait", "fast_walking"):
@@ -337,8 +358,6 @@ def test_realism_lab_kf_errors_match_the_lab_treadmill_study():
 
 def test_another_seed_is_equally_realistic():
     """A different seed: different data, the same order of difficulty (in memory, no files)."""
-    from gaitwatch_lib.benchmarks.realism import LAB_4KMH_ACC_DEG, LAB_4KMH_KF_DEG, recording_realism
-
     for exp in ("normal_gait", "fast_walking"):
         rec, _, truth = simulate_trial(exp, seed=7)
         res = recording_realism(rec, truth["pitch_deg"], default_profile())
@@ -359,9 +378,7 @@ def test_truth_files_round_trip(tmp_path, short_gait):
 
 
 def test_simulate_cli_rejects_bad_arguments(tmp_path):
-    from gaitwatch_lib.cli.simulate import main
-
     with pytest.raises(ValueError, match="n_subjects"):
-        main([str(tmp_path / "s"), "--subjects", "0"])
+        simulate_main([str(tmp_path / "s"), "--subjects", "0"])
     with pytest.raises(ValueError, match="experiment"):
         simulate_trial("running", 1)

@@ -1,8 +1,8 @@
 """Recovered against true constants: every calibration of chapters 2 and 3 on simulated manoeuvres, and BROAD.
 
 - :func:`evaluate_simulated_calibration`: re-simulates the study's
-  manoeuvres (keeping the simulator's per-sample sensor errors,
-  :func:`_simulate_with_biases`), runs every calibration on them and puts
+  manoeuvres (with the simulator's per-sample sensor errors,
+  :class:`~gaitwatch_lib.simulate.imu.RecordingErrors`), runs every calibration on them and puts
   each recovered constant beside the simulated device's true one
   (:class:`RecoveryRow`); :func:`evaluate_seeds` and
   :func:`format_seed_summary` do it over several seeds.
@@ -34,7 +34,7 @@ from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2
 from gaitwatch_lib.device.profile import DeviceProfile, default_profile
 from gaitwatch_lib.errors import CalibrationError
 from gaitwatch_lib.paths import shared_dir
-from gaitwatch_lib.simulate import imu, manoeuvres as sim
+from gaitwatch_lib.simulate import manoeuvres as sim
 from gaitwatch_lib.simulate.device import true_device_profile
 
 
@@ -111,53 +111,6 @@ def magnitude_error_pct(S_rec, b_rec, S_true, b_true, radius: float = 1.0) -> fl
     return float(100 * np.max(np.abs(np.linalg.norm(a, axis=1) - radius)) / radius)
 
 
-def _simulate_with_biases(name: str, seed: int, noise_scale: float):
-    """A simulated manoeuvre, the simulator's true per-sample sensor errors and cross-axis matrices.
-
-    The truth dict carries gyroscope and accelerometer biases but neither
-    the magnetometer's, nor the sensors' noise, nor their cross-axis
-    sensitivity, so the simulator's sensor model is wrapped for the duration
-    of the call to keep them (read-only use of the simulator; the counts are
-    identical to the study's files).
-
-    Returns
-    -------
-    rec, truth
-        As :func:`~gaitwatch_lib.simulate.manoeuvres.simulate_manoeuvre`.
-    biases : dict
-        ``(unit, sensor) -> (n, 3)`` bias (turn-on + random walk), physical units.
-    errors : dict
-        ``(unit, sensor) -> (n, 3)`` total error: bias and noise (white and
-        flicker), physical units, on the recording's time axis.
-    cross : dict
-        ``kind -> (3, 3)`` cross-axis matrix of a sensor kind ("trunk_acc", ...).
-    """
-    captured, cross, by_id = {}, {}, {}
-    orig_units, orig_measure = sim.simulate_units, imu.measure
-
-    def keep(*args, **kwargs):
-        counts, info = orig_units(*args, **kwargs)
-        captured.update(info)
-        return counts, info
-
-    def keep_cross(ideal, kind, err, *args, **kwargs):
-        y, b = orig_measure(ideal, kind, err, *args, **kwargs)
-        cross[kind] = np.array(err.cross)
-        # the sensor's total error (bias + noise) on its own time axis, physical units; found again
-        # by the identity of the bias array the simulator files under (unit, sensor)
-        by_id[id(b)] = y - (np.asarray(ideal) @ err.cross.T)[::imu.DECIMATE][:y.shape[0]]
-        return y, b
-
-    sim.simulate_units, imu.measure = keep, keep_cross
-    try:
-        rec, truth = sim.simulate_manoeuvre(name, seed, noise_scale=noise_scale)
-    finally:
-        sim.simulate_units, imu.measure = orig_units, orig_measure
-    biases = captured.get("bias", {})
-    errors = {key: by_id[id(b)] for key, b in biases.items() if id(b) in by_id}
-    return rec, truth, biases, errors, cross
-
-
 def _static_mean(bias_n3, intervals, axis: int | None = None):
     m = np.zeros(bias_n3.shape[0], dtype=bool)
     for a, b in intervals:
@@ -222,7 +175,8 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     for name, (chapter, unit, sensor, axis) in sim.MANOEUVRE_INFO.items():
         if names is not None and name not in names:
             continue
-        rec, truth, biases, errors, cross = _simulate_with_biases(name, seed, noise_scale)
+        rec, truth, added = sim.simulate_manoeuvre(name, seed, noise_scale=noise_scale, return_errors=True)
+        biases, errors = added.bias, added.error
         if chapter == "axes":
             trials.append(IdentificationTrial(rec, unit, sensor, "zx" if axis == "xz" else axis, name))
             continue
@@ -276,7 +230,7 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
                                         standard_error=float(c.fit.b_se[i]),
                                         error_vs_recording=float(c.b[i] - b_rec[i])))
             # the sensor's own cross-axis sensitivity C is part of what the ellipsoid calibrates: v = S C m + b
-            S_eff = true.S_array @ cross.get(f"trunk_{sensor}", np.eye(3))
+            S_eff = true.S_array @ added.cross[("trunk", sensor)]
             err = magnitude_error_pct(c.S, c.b, S_eff, b_on, radius)
             if sensor == "acc":
                 # the manual's figure 3.3: the calibrated positions on the unit sphere
