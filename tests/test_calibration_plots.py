@@ -16,6 +16,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from gaitwatch_lib.calibration import plots as cp
 from gaitwatch_lib.calibration import study as cs
 from gaitwatch_lib.calibration.axes import identification_positions, identify_axes
+from gaitwatch_lib.benchmarks import calibration as bc
 from gaitwatch_lib.benchmarks.calibration import RecoveryRow
 from gaitwatch_lib.calibration.gyro import calibrate_gyro
 from gaitwatch_lib.device.profile import default_profile, parse_profile, profile_to_toml
@@ -183,29 +184,29 @@ def test_turn_scales_grid_draws_every_turn_and_the_reference():
 # --------------------------------------------------------------------------
 
 def test_tables_give_b_against_the_true_constant(study, study_cal):
-    truth = cs.true_profile(study)
-    g = cs.gyro_table(study_cal, truth)
+    truth = bc.true_profile(study)
+    g = bc.gyro_table(study_cal, truth)
     assert {"b true (counts)", "b error (counts)", "k error (%)"} <= set(g.columns)
     c = study_cal.gyro[("trunk", "z")]
     row = g.loc[("trunk", "Z")]
     assert row["b error (counts)"] == pytest.approx(c.bias - truth.gyro["trunk"]["z"].b)
     assert g["b error (counts)"].abs().max() < 50  # the day's turn-on bias: a few counts, not a wrong b
 
-    a = cs.accelerometer_table(study_cal, truth)
+    a = bc.accelerometer_table(study_cal, truth)
     assert {"b true (g)", "b error (%)"} <= set(a.columns)
     r = study_cal.biaxial["left_shank"].x
     assert a.loc[("left shank", "X"), "b error (%)"] == pytest.approx(
         100 * (r.b / truth.acc["left_shank"]["x"].b - 1))
 
-    e = cs.ellipsoid_summary(study_cal, truth)
+    e = bc.ellipsoid_summary(study_cal, truth)
     assert {"b error (counts)", "b SE (counts)"} <= set(e.columns)
     assert e.loc[("trunk magnetometer", "y"), "b error (counts)"] == pytest.approx(
         study_cal.trunk_mag.b[1] - truth.trunk_mag.b_array[1])
     assert np.all(np.isfinite(e["b SE (counts)"])) and np.all(e["b SE (counts)"] > 0)
 
     # without the truth: no truth columns
-    assert "b error (counts)" not in cs.gyro_table(study_cal).columns
-    assert "b error (counts)" not in cs.ellipsoid_summary(study_cal).columns
+    assert "b error (counts)" not in bc.gyro_table(study_cal).columns
+    assert "b error (counts)" not in bc.ellipsoid_summary(study_cal).columns
 
 
 def test_channel_map_toml_is_the_profiles_map():
@@ -217,7 +218,7 @@ def test_channel_map_toml_is_the_profiles_map():
     assert parse_profile(full).channels == prof.channels
 
 
-def test_simulated_recovery_table_uses_the_studys_seed(study):
+def test_simulated_recovery_table_uses_the_studys_seed(study, monkeypatch):
     seen = {}
 
     def fake(seed, noise_scale=1.0):
@@ -225,8 +226,10 @@ def test_simulated_recovery_table_uses_the_studys_seed(study):
         return [RecoveryRow("trunk gyro z bias b", 3.0, 2.0, 1.0, 2.0, "counts"),
                 RecoveryRow("trunk gyro z scale k", 16.0, 15.0, 6.7, 0.5, "%")]
 
-    tab = cs.simulated_recovery_table(study, fake)
+    # the evaluation itself (6 s) is tests/test_calibration_benchmark.py's
+    monkeypatch.setattr(bc, "evaluate_simulated_calibration", fake)
+    tab = bc.simulated_recovery_table(study)
     assert seen == {"seed": study.simulation.seed, "noise": study.simulation.noise_scale}
     assert list(tab["ok"]) == [True, False] and len(tab) == 2
     assert {"quantity", "recovered", "true", "error", "tolerance", "unit", "note"} <= set(tab.columns)
-    assert cs.simulated_recovery_table(replace(study, simulation=None), fake) is None
+    assert bc.simulated_recovery_table(replace(study, simulation=None)) is None

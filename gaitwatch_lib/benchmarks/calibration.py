@@ -5,7 +5,13 @@
   :class:`~gaitwatch_lib.simulate.imu.RecordingErrors`), runs every calibration on them and puts
   each recovered constant beside the simulated device's true one
   (:class:`RecoveryRow`); :func:`evaluate_seeds` and
-  :func:`format_seed_summary` do it over several seeds.
+  :func:`format_seed_summary` do it over several seeds;
+  :func:`simulated_recovery_table` for a study, as a table.
+- :func:`gyro_table`, :func:`accelerometer_table`, :func:`ellipsoid_summary`:
+  a study's calibration (:func:`~gaitwatch_lib.calibration.study.calibrate_study`)
+  beside the manual's tables 3.1 and 3.2 and, for a simulated study, the
+  device's true constants (:func:`true_profile`), which the calibration
+  itself never reads.
 - :func:`evaluate_real_broad` and :func:`broad_sensitivity`: the
   accelerometer's sphere on a real, already calibrated unit turned by hand
   (the BROAD data set), over the detector's settings.
@@ -27,11 +33,12 @@ import numpy as np
 from gaitwatch_lib.datasets.broad import load_broad_trial
 from gaitwatch_lib.calibration.axes import IdentificationTrial, identify_axes
 from gaitwatch_lib.calibration.gyro import calibrate_gyro_recording
+from gaitwatch_lib.calibration.study import StudyCalibration
 from gaitwatch_lib.calibration.trunk import (BROAD_MIN_DURATION_S, BROAD_TOLERANCE_MS2, EllipsoidCalibration,
     broad_accelerometer_calibration, calibrate_magnetometer_recording, calibrate_trunk_acc_recording)
 from gaitwatch_lib.calibration.two_position import calibrate_biaxial_unit
 from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2
-from gaitwatch_lib.device.profile import DeviceProfile, default_profile
+from gaitwatch_lib.device.profile import DeviceProfile, default_profile, load_profile
 from gaitwatch_lib.errors import CalibrationError
 from gaitwatch_lib.paths import shared_dir
 from gaitwatch_lib.simulate import manoeuvres as sim
@@ -253,6 +260,210 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     rows.append(RecoveryRow("axis map vs tables 2.1-2.3: differences", len(ident.differences), 0, len(ident.differences),
                             0, "count", "; ".join(ident.differences) or f"{len(ident.evidence)} axes identified"))
     return rows
+
+
+# --------------------------------------------------------------------------
+# a study's calibration (gaitwatch_lib.calibration.study) beside the manual's and the truth
+# --------------------------------------------------------------------------
+
+def true_profile(study):
+    """The simulated device's true constants (``truth/device_true.toml``), or None for a real study.
+
+    Parameters
+    ----------
+    study : Study
+        A loaded study manifest (:func:`~gaitwatch_lib.study_manifest.load_study`).
+
+    Returns
+    -------
+    DeviceProfile or None
+        None for a real study (no ``[simulation]`` table) or without the file.
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.benchmarks.calibration import true_profile
+    >>> from gaitwatch_lib.paths import default_study_manifest
+    >>> from gaitwatch_lib.study_manifest import load_study
+    >>> print(round(true_profile(load_study(default_study_manifest())).gyro["trunk"]["z"].k, 4))
+    16.5117
+    """
+    if study.simulation is None:
+        return None
+    path = Path(study.root) / "truth" / "device_true.toml"
+    return load_profile(path) if path.exists() else None
+
+
+def gyro_table(sc: StudyCalibration, truth=None):
+    """Table 3.2 recovered: k (counts per deg/s) and b (counts) beside the manual's (and the truth).
+
+    Parameters
+    ----------
+    sc : StudyCalibration
+        :func:`~gaitwatch_lib.calibration.study.calibrate_study` of the study.
+    truth : DeviceProfile, optional
+        The simulated device's constants (:func:`true_profile`); adds the
+        columns ``k true``, ``k error (%)`` (``100 (k / k_true - 1)``),
+        ``b true (counts)`` and ``b error (counts)`` (``b - b_true``). The
+        true ``b`` is the device's constant: the simulated sensor's turn-on
+        bias of the day is not in it, so ``b error`` is a few counts even for
+        a perfect estimate (:func:`evaluate_simulated_calibration` compares
+        with the day's bias).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by (unit, axis).
+    """
+    import pandas as pd
+
+    rows = []
+    for (unit, ax), c in sorted(sc.gyro.items()):
+        m = sc.base.gyro.get(unit, {}).get(ax)
+        row = {"unit": unit.replace("_", " "), "axis": ax.upper(), "k recovered": c.scale, "b recovered": c.bias,
+               "k manual": m.k if m else None, "b manual": m.b if m else None,
+               "turns": c.n_turns, "turn spread (%)": c.scale_spread_pct}
+        if truth is not None:
+            t = truth.gyro[unit][ax]
+            row.update({"k true": t.k, "k error (%)": 100 * (c.scale / t.k - 1),
+                        "b true (counts)": t.b, "b error (counts)": c.bias - t.b})
+        rows.append(row)
+    return pd.DataFrame(rows).set_index(["unit", "axis"])
+
+
+def accelerometer_table(sc: StudyCalibration, truth=None):
+    """Table 3.1 recovered: k (g per count) and b (g) beside the manual's (and the truth).
+
+    Parameters
+    ----------
+    sc : StudyCalibration
+        :func:`~gaitwatch_lib.calibration.study.calibrate_study` of the study.
+    truth : DeviceProfile, optional
+        The simulated device's constants (:func:`true_profile`); adds
+        ``k true``, ``k error (%)`` (``100 (k / k_true - 1)``), ``b true (g)``
+        and ``b error (%)`` (``100 (b / b_true - 1)``, relative like ``k``:
+        ``b`` is about -5.5 g, eq. 3.9-3.10). The true ``b`` is the device's
+        constant, without the day's turn-on bias of the simulated sensor.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by (unit, axis).
+    """
+    import pandas as pd
+
+    rows = []
+    for unit, r in sorted(sc.biaxial.items()):
+        for ax in "xz":
+            c = getattr(r, ax)
+            m = sc.base.acc.get(unit, {}).get(ax)
+            row = {"unit": unit.replace("_", " "), "axis": ax.upper(), "k recovered": c.k, "b recovered": c.b,
+                   "k manual": m.k if m else None, "b manual": m.b if m else None,
+                   "|a| residual after (g)": r.norm_residual_after_g}
+            if truth is not None:
+                t = truth.acc[unit][ax]
+                row.update({"k true": t.k, "k error (%)": 100 * (c.k / t.k - 1),
+                            "b true (g)": t.b, "b error (%)": 100 * (c.b / t.b - 1)})
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["unit", "axis"])
+
+
+def ellipsoid_summary(sc: StudyCalibration, truth=None):
+    """S diagonal and b of the trunk accelerometer and magnetometer: recovered, manual, true.
+
+    Parameters
+    ----------
+    sc : StudyCalibration
+        :func:`~gaitwatch_lib.calibration.study.calibrate_study` of the study.
+    truth : DeviceProfile, optional
+        The simulated device's constants; adds ``S true``, ``b true
+        (constant)`` and ``b error (counts)`` = recovered - true constant
+        (the day's turn-on bias of the simulated sensor, ``S bias``, is not in
+        the constant).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by (sensor, axis); ``b SE (counts)`` is the fit's standard
+        error of ``b`` (:attr:`~gaitwatch_lib.calibration.ellipsoid_fit.EllipsoidFit.b_se`).
+    """
+    import pandas as pd
+
+    rows = []
+    for which, cal, base in (("trunk accelerometer", sc.trunk_acc, sc.base.trunk_acc),
+                             ("trunk magnetometer", sc.trunk_mag, sc.base.trunk_mag)):
+        if cal is None:
+            continue
+        true = None
+        if truth is not None:
+            true = truth.trunk_acc if "acc" in which else truth.trunk_mag
+        for i, ax in enumerate("xyz"):
+            row = {"sensor": which, "axis": ax, "S recovered": cal.S[i, i], "b recovered": cal.b[i],
+                   "b SE (counts)": float(cal.fit.b_se[i]), "S manual": base.S_array[i, i], "b manual": base.b_array[i],
+                   "residual before (%)": cal.residual_before_pct, "residual after (%)": cal.residual_after_pct}
+            if true is not None:
+                row.update({"S true": true.S_array[i, i], "b true (constant)": true.b_array[i],
+                            "b error (counts)": cal.b[i] - true.b_array[i]})
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["sensor", "axis"])
+
+
+def recovery_table(rows: Sequence[RecoveryRow]):
+    """Rows of :func:`evaluate_simulated_calibration` as a table, one row each.
+
+    Parameters
+    ----------
+    rows : sequence of RecoveryRow
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns quantity, recovered, true, error, tolerance, unit, ok,
+        counted, standard_error, error_vs_recording, note.
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.benchmarks.calibration import RecoveryRow, recovery_table
+    >>> tab = recovery_table([RecoveryRow("trunk gyro z bias b", 3.0, 2.0, 1.0, 2.0, "counts")])
+    >>> print(tab.loc[0, "quantity"], bool(tab.loc[0, "ok"]))
+    trunk gyro z bias b True
+    """
+    import pandas as pd
+
+    return pd.DataFrame([{"quantity": r.quantity, "recovered": r.recovered, "true": r.true, "error": r.error,
+                          "tolerance": r.tolerance, "unit": r.unit, "ok": r.ok, "counted": r.counted,
+                          "standard_error": r.standard_error, "error_vs_recording": r.error_vs_recording,
+                          "note": r.note} for r in rows])
+
+
+def simulated_recovery_table(study):
+    """Every recovered constant of a simulated study against the simulation's truth, as a table.
+
+    :func:`evaluate_simulated_calibration` with the study's seed and noise
+    scale (its ``[simulation]`` table), as ``gaitwatch bench calibration``
+    runs it (it re-simulates the manoeuvres: about 6 s), through
+    :func:`recovery_table`.
+
+    Parameters
+    ----------
+    study : Study
+        A loaded study manifest (:func:`~gaitwatch_lib.study_manifest.load_study`).
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        One row per :class:`RecoveryRow` (see :func:`recovery_table`); None
+        for a real study, which has no truth.
+
+    Notes
+    -----
+    ``ok`` is ``|error| <= tolerance``; the biases and centres are judged
+    against the sensor's bias of the day (the device's constant plus its
+    simulated turn-on bias and random walk over the samples used).
+    """
+    if study.simulation is None:
+        return None
+    return recovery_table(evaluate_simulated_calibration(int(study.simulation.seed),
+                                                         float(study.simulation.noise_scale)))
 
 
 #: The BROAD trial of the benchmark, under ``data/real/broad`` of the shared folder: the unit turned
