@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from gaitwatch_lib.calibration.axes import (IdentificationTrial, identify_accelerometer_axis, identify_axes,
-    identify_gyro_axis, identify_magnetometer_axis)
+from gaitwatch_lib.calibration.axes import (IdentificationTrial, gyro_first_turn, identify_accelerometer_axis,
+    identify_axes, identify_gyro_axis, identify_magnetometer_axis)
 from gaitwatch_lib.device.profile import LinearCal, counts_from_ellipsoid, counts_from_gyro, default_profile
 from gaitwatch_lib.errors import CalibrationError
 from gaitwatch_lib.io.recording import multiplex_magnetometer
@@ -94,6 +94,34 @@ def test_gyro_axis_channel_and_sense():
     ch, sense, per, _ = identify_gyro_axis(gyro_trial(7, -5.84, 11591, first=+1), GYRO)
     assert (ch, sense) == (7, -1)  # k < 0: the first (right) turn makes the signal decrease
     assert per[7] < 0
+
+
+def test_gyro_first_turn_on_a_synthetic_signal():
+    fs = 100.0
+    u = np.full(1000, 11000.0)
+    u[300:400] -= 900 * np.sin(np.linspace(0, np.pi, 100))  # first turn negative
+    u[600:700] += 1000 * np.sin(np.linspace(0, np.pi, 100))
+    first = gyro_first_turn(u, fs)
+    rest, thr, turn = first.rest, first.threshold, first.first_turn
+    assert rest == pytest.approx(11000.0)
+    assert thr == pytest.approx(0.3 * np.max(np.abs(u - rest)))
+    a, b = turn
+    assert 300 < a < 350 < b < 400
+    assert np.all(u[a:b] < rest - thr)
+
+
+def test_gyro_identification_is_gyro_first_turn_on_every_channel():
+    """identify_gyro_axis's per-channel excursion and sense are gyro_first_turn's (what figure 2.8 draws)."""
+    rec = gyro_trial(7, -5.84, 11591, first=+1)
+    ch, sense, per, _ = identify_gyro_axis(rec, GYRO, threshold_fraction=0.4)
+    for c in GYRO:
+        turn = gyro_first_turn(rec.channel(c), rec.fs_hz, threshold_fraction=0.4)
+        assert per[c] == turn.excursion * turn.sense
+        assert turn.threshold == 0.4 * turn.excursion
+    turn = gyro_first_turn(rec.channel(ch), rec.fs_hz, threshold_fraction=0.4)
+    assert turn.sense == sense == -1
+    a, b = turn.first_turn
+    assert np.all(rec.channel(ch)[a:b] < turn.rest - turn.threshold)
 
 
 def test_magnetometer_least_varying_series():

@@ -15,7 +15,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from gaitwatch_lib.calibration import plots as cp
 from gaitwatch_lib.calibration import study as cs
-from gaitwatch_lib.calibration.axes import identification_positions, identify_axes
+from gaitwatch_lib.calibration.axes import gyro_first_turn, identification_positions, identify_axes
 from gaitwatch_lib.benchmarks import calibration as bc
 from gaitwatch_lib.benchmarks.calibration import RecoveryRow
 from gaitwatch_lib.calibration.gyro import calibrate_gyro
@@ -91,19 +91,6 @@ def test_identification_positions_are_the_detectors(study):
     assert pos.modes[i][chans.index(ev.channel)] > pos.modes[i + 1][chans.index(ev.channel)]
 
 
-def test_gyro_first_turn_on_a_synthetic_signal():
-    fs = 100.0
-    u = np.full(1000, 11000.0)
-    u[300:400] -= 900 * np.sin(np.linspace(0, np.pi, 100))  # first turn negative
-    u[600:700] += 1000 * np.sin(np.linspace(0, np.pi, 100))
-    rest, thr, turn = cp.gyro_first_turn(u, fs)
-    assert rest == pytest.approx(11000.0)
-    assert thr == pytest.approx(0.3 * np.max(np.abs(u - rest)))
-    a, b = turn
-    assert 300 < a < 350 < b < 400
-    assert np.all(u[a:b] < rest - thr)
-
-
 def test_gyro_identification_figure_marks_the_first_turn(study):
     trial = _trial(study, "axes_left_arm_gyro_x")
     ident = identify_axes([trial], study.profile())
@@ -113,7 +100,7 @@ def test_gyro_identification_figure_marks_the_first_turn(study):
     spans = _spans(ax, GREEN if ev.sense > 0 else RED)
     assert len(spans) == 1
     a, b = _span_samples(spans[0], trial.recording.fs_hz)
-    rest, thr, _ = cp.gyro_first_turn(trial.recording.channel(ev.channel), trial.recording.fs_hz)
+    rest = gyro_first_turn(trial.recording.channel(ev.channel), trial.recording.fs_hz).rest
     d = trial.recording.channel(ev.channel)[a:b].astype(float) - rest
     assert np.sign(np.median(d)) == ev.sense
     assert sum(ln.get_linestyle() == "--" for ln in ax.lines) == 2  # +-threshold

@@ -322,6 +322,96 @@ def identify_accelerometer_axis(rec: GaitWatchRecording, candidates: Sequence[in
     return out
 
 
+@dataclass(frozen=True)
+class GyroFirstTurn:
+    """A gyroscope identification channel's resting level and first turn (:func:`gyro_first_turn`).
+
+    Attributes
+    ----------
+    rest : float
+        Resting level, counts.
+    excursion : float
+        Largest excursion from it, ``max |u - rest|``, counts (0 for an
+        empty or constant channel).
+    threshold : float
+        ``threshold_fraction * excursion``, counts.
+    first_turn : (int, int) or None
+        Sample range (stop exclusive) of the first run of samples beyond
+        the threshold; None when no sample is.
+    sense : int
+        +1 when the first sample beyond the threshold is above the resting
+        level (the signal first increases) or there is none, else -1.
+    """
+
+    rest: float
+    excursion: float
+    threshold: float
+    first_turn: tuple[int, int] | None
+    sense: int
+
+
+def gyro_first_turn(u, fs_hz: float, *, tolerance_counts="auto", min_duration_s: float = 0.5,
+                    threshold_fraction: float = 0.3) -> GyroFirstTurn:
+    """Resting level, largest excursion and first turn of one channel of a gyroscope identification recording.
+
+    What :func:`identify_gyro_axis` measures on each candidate channel (and
+    the axes report draws, figure 2.8): the resting level, the largest
+    excursion from it, and the first run of samples beyond
+    ``threshold_fraction`` of that excursion, whose sign is the sense
+    (manual section 2.1.2: correct, +1, when the first turn is positive).
+
+    Parameters
+    ----------
+    u : array_like, shape (n,)
+        Raw counts of the channel.
+    fs_hz : float
+        Sampling rate, Hz.
+    tolerance_counts : float or "auto", default "auto"
+        Tolerance of the detector that finds the resting level, counts
+        (``"auto"``: from the channel's noise, at most 600 counts).
+    min_duration_s : float, default 0.5
+        Shortest rest, seconds.
+    threshold_fraction : float, default 0.3
+        The first turn is the first run of samples beyond this fraction of
+        the largest excursion.
+
+    Returns
+    -------
+    GyroFirstTurn
+
+    Notes
+    -----
+    Resting level = mode of the longest quasi-static interval
+    (:func:`~gaitwatch_lib.calibration.quasi_static.detect_quasi_static`),
+    the median of ``u`` when there is none; excursion
+    ``m = max |u - rest|``; threshold ``threshold_fraction * m``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> u = np.full(1000, 11000.0)
+    >>> u[300:400] -= 900 * np.sin(np.linspace(0, np.pi, 100))  # turned one way first ...
+    >>> u[600:700] += 1000 * np.sin(np.linspace(0, np.pi, 100))  # ... then the other
+    >>> t = gyro_first_turn(u, 100.0)
+    >>> print(t.rest, round(t.excursion), t.sense, t.first_turn)  # the first turn is negative: sense -1
+    11000.0 1000 -1 (311, 389)
+    """
+    u = np.asarray(u, dtype=float)
+    pos = detect_quasi_static(u, fs_hz, tolerance=resolve_tolerance(tolerance_counts, u, fs_hz),
+                              min_duration_s=min_duration_s, min_separation=0)
+    rest = float(pos.modes[int(np.argmax(pos.lengths)), 0]) if pos.n_positions else float(np.median(u))
+    d = u - rest
+    m = float(np.max(np.abs(d))) if d.size else 0.0
+    thr = threshold_fraction * m
+    idx = np.flatnonzero(np.abs(d) > thr) if m > 0 else np.zeros(0, int)
+    if idx.size == 0:
+        return GyroFirstTurn(rest, m, thr, None, 1)
+    a = int(idx[0])
+    gaps = np.flatnonzero(np.diff(idx) > 1)
+    b = int(idx[gaps[0]]) + 1 if gaps.size else int(idx[-1]) + 1
+    return GyroFirstTurn(rest, m, thr, (a, b), 1 if d[a] > 0 else -1)
+
+
 def identify_gyro_axis(rec: GaitWatchRecording, candidates: Sequence[int], *,
                        tolerance_counts="auto", min_duration_s: float = 0.5,
                        threshold_fraction: float = 0.3):
@@ -355,23 +445,19 @@ def identify_gyro_axis(rec: GaitWatchRecording, candidates: Sequence[int], *,
 
     Notes
     -----
-    Resting level = mode of the channel's longest quasi-static interval (its
-    median when it has none); excursion = ``max |raw - rest|``.
+    Resting level, excursion and first turn of each channel are
+    :func:`gyro_first_turn`'s: resting level = mode of the channel's longest
+    quasi-static interval (its median when it has none); excursion =
+    ``max |raw - rest|``.
     """
     cand = [int(c) for c in candidates]
     exc = []
     first_sign = []
     for c in cand:
-        u = rec.channel(c).astype(float)
-        pos = detect_quasi_static(u, rec.fs_hz, tolerance=resolve_tolerance(tolerance_counts, u, rec.fs_hz),
-                                  min_duration_s=min_duration_s, min_separation=0)
-        rest = pos.modes[int(np.argmax(pos.lengths)), 0] if pos.n_positions else float(np.median(u))
-        d = u - rest
-        m = float(np.max(np.abs(d))) if d.size else 0.0
-        idx = np.flatnonzero(np.abs(d) > threshold_fraction * m) if m > 0 else np.zeros(0, int)
-        s = 1 if idx.size == 0 or d[idx[0]] > 0 else -1
-        exc.append(m * s)
-        first_sign.append(s)
+        turn = gyro_first_turn(rec.channel(c), rec.fs_hz, tolerance_counts=tolerance_counts,
+                               min_duration_s=min_duration_s, threshold_fraction=threshold_fraction)
+        exc.append(turn.excursion * turn.sense)
+        first_sign.append(turn.sense)
     i = int(np.argmax(np.abs(exc)))
     return cand[i], first_sign[i], {c: float(v) for c, v in zip(cand, exc)}, _contrast(exc)
 

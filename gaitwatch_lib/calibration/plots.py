@@ -27,10 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from gaitwatch_lib.calibration.axes import identification_positions
-from gaitwatch_lib.calibration.common import resolve_tolerance
+from gaitwatch_lib.calibration.axes import gyro_first_turn, identification_positions
 from gaitwatch_lib.calibration.gyro import GyroCalibration
-from gaitwatch_lib.calibration.quasi_static import QuasiStaticPositions, detect_quasi_static
+from gaitwatch_lib.calibration.quasi_static import QuasiStaticPositions
 from gaitwatch_lib.calibration.trunk import EllipsoidCalibration
 from gaitwatch_lib.device.profile import apply_ellipsoid, default_profile
 from gaitwatch_lib.figures import new_figure
@@ -473,50 +472,6 @@ def plot_accelerometer_identification(rec: GaitWatchRecording, evidence, *, chan
     return fig
 
 
-def gyro_first_turn(u, fs_hz: float, *, tolerance_counts="auto", min_duration_s: float = 0.5,
-                    threshold_fraction: float = 0.3):
-    """Resting level and first turn of a gyroscope identification channel, as the identification finds them.
-
-    The resting level of :func:`~gaitwatch_lib.calibration.axes.identify_gyro_axis`
-    (the mode of the longest quasi-static interval, the median when there is
-    none), and the first run of samples beyond ``threshold_fraction`` of the
-    largest excursion from it: its sign is the sense.
-
-    Parameters
-    ----------
-    u : array_like, shape (n,)
-        Raw counts of the channel.
-    fs_hz : float
-    tolerance_counts : float or "auto", default "auto"
-    min_duration_s : float, default 0.5
-    threshold_fraction : float, default 0.3
-        As in :func:`~gaitwatch_lib.calibration.axes.identify_gyro_axis`.
-
-    Returns
-    -------
-    rest : float
-        Resting level, counts.
-    threshold : float
-        ``threshold_fraction * max |u - rest|``, counts.
-    first_turn : (int, int) or None
-        Sample range (stop exclusive) of the first run beyond the threshold.
-    """
-    u = np.asarray(u, dtype=float)
-    pos = detect_quasi_static(u, fs_hz, tolerance=resolve_tolerance(tolerance_counts, u, fs_hz),
-                              min_duration_s=min_duration_s, min_separation=0)
-    rest = float(pos.modes[int(np.argmax(pos.lengths)), 0]) if pos.n_positions else float(np.median(u))
-    d = u - rest
-    m = float(np.max(np.abs(d))) if d.size else 0.0
-    thr = threshold_fraction * m
-    idx = np.flatnonzero(np.abs(d) > thr) if m > 0 else np.zeros(0, int)
-    if idx.size == 0:
-        return rest, thr, None
-    a = int(idx[0])
-    gaps = np.flatnonzero(np.diff(idx) > 1)
-    b = int(idx[gaps[0]]) + 1 if gaps.size else int(idx[-1]) + 1
-    return rest, thr, (a, b)
-
-
 def plot_gyro_identification(rec: GaitWatchRecording, evidence, *, n_others: int = 2, title: str = ""):
     """The identified gyroscope channel and its first turn (figure 2.8).
 
@@ -532,9 +487,12 @@ def plot_gyro_identification(rec: GaitWatchRecording, evidence, *, n_others: int
     Returns
     -------
     matplotlib.figure.Figure
-        Signals about their resting level (:func:`gyro_first_turn`); the
-        threshold (+-30 % of the largest excursion) dashed and the first
-        turn shaded (green: positive, sense +1; red: negative, -1).
+        Signals about their resting level; the threshold (+-30 % of the
+        largest excursion) dashed and the first turn shaded (green:
+        positive, sense +1; red: negative, -1): each found by
+        :func:`~gaitwatch_lib.calibration.axes.gyro_first_turn`, the function
+        :func:`~gaitwatch_lib.calibration.axes.identify_gyro_axis` runs on
+        every channel (with its default settings).
     """
     t = rec.time_s
     fs = rec.fs_hz
@@ -542,10 +500,11 @@ def plot_gyro_identification(rec: GaitWatchRecording, evidence, *, n_others: int
     ax = axs[0, 0]
     order = sorted(evidence.per_channel, key=lambda c: -abs(evidence.per_channel[c]))
     for c in order[1:1 + n_others]:
-        rest_c = gyro_first_turn(rec.channel(c), fs)[0]
+        rest_c = gyro_first_turn(rec.channel(c), fs).rest
         ax.plot(t, rec.channel(c).astype(float) - rest_c, lw=0.6, alpha=0.6, label=f"ch {c}")
     u = rec.channel(evidence.channel).astype(float)
-    rest, thr, turn = gyro_first_turn(u, fs)
+    first = gyro_first_turn(u, fs)
+    rest, thr, turn = first.rest, first.threshold, first.first_turn
     ax.plot(t, u - rest, lw=1.2, color="#ff7f0e",
             label=f"ch {evidence.channel} = {evidence.unit} {evidence.axis.upper()}, first turn "
                   f"{'positive (+1)' if evidence.sense > 0 else 'negative: sense -1'}")
