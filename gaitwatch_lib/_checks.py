@@ -177,14 +177,14 @@ def array_nm(name: str, x, min_samples: int = 0) -> np.ndarray:
     ...
     ValueError: signal must have shape (n,) or (n, m), got shape (1, 1, 1)
     """
-    a = np.ascontiguousarray(x, dtype=np.float64)
+    a = np.asarray(x, dtype=np.float64)  # not ascontiguousarray yet: it would make a scalar (1,)
     if a.ndim == 1:
         a = a[:, None]
     if a.ndim != 2:
         raise ValueError(f"{name} must have shape (n,) or (n, m), got shape {a.shape}")
     if a.shape[0] < min_samples:
         raise ValueError(f"{name} has {a.shape[0]} sample(s); at least {min_samples} are needed")
-    return a
+    return np.ascontiguousarray(a)
 
 
 def array_nk(name: str, x, k: int, columns: str = "") -> np.ndarray:
