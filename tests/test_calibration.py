@@ -15,7 +15,8 @@ from matplotlib.figure import Figure
 
 from gaitwatch_lib.calibration import plots as cp
 from gaitwatch_lib.calibration.common import clipped_mean
-from gaitwatch_lib.calibration.ellipsoid_fit import algebraic_ellipsoid, fit_ellipsoid, rigid_body_matrices
+from gaitwatch_lib.calibration.ellipsoid_fit import (algebraic_ellipsoid, fit_ellipsoid, rigid_body_matrices,
+    skew_matrices)
 from gaitwatch_lib.calibration.gyro import calibrate_gyro, find_turns
 from gaitwatch_lib.calibration.profile_update import profile_with_calibrations, recording_date, write_dated_profile
 from gaitwatch_lib.calibration.trunk import calibrate_magnetometer, calibrate_trunk_accelerometer
@@ -368,7 +369,7 @@ def test_fit_ellipsoid_radius_is_configurable():
         other = fit_ellipsoid(v, radius)
         np.testing.assert_allclose(other.S, TRUE_MAG.S_array * FIELD_G / radius, rtol=1e-6)
         np.testing.assert_allclose(other.b, TRUE_MAG.b_array, atol=1e-4)
-    with pytest.raises(ValueError, match="radius"):
+    with pytest.raises(ValueError, match=r"radius must be a finite positive number, got 0\.0"):
         fit_ellipsoid(v, 0.0)
 
 
@@ -489,6 +490,33 @@ def test_trunk_accelerometer_turned_by_hand_fits_the_lever_arm(reading):
         calibrate_trunk_accelerometer(raw, FS, gyro_rps=w, reading=reading, statistic="mode", **kw)
 
 
+def test_argument_checks_name_the_argument_and_the_value():
+    w = np.zeros((10, 3))
+    with pytest.raises(ValueError, match=r"w must have shape \(n, 3\), got shape \(10, 2\)"):
+        skew_matrices(w[:, :2])
+    with pytest.raises(ValueError, match=r"gyro_rps must have shape \(n, 3\), got shape \(10,\)"):
+        rigid_body_matrices(w[:, 0], FS, [(0, 10)])
+    with pytest.raises(ValueError, match=r"fs_hz must be a positive finite sampling rate in Hz, got 0\.0"):
+        rigid_body_matrices(w, 0.0, [(0, 10)])
+    with pytest.raises(ValueError, match=r"unit_ms2 must be a finite positive number, got -1\.0"):
+        rigid_body_matrices(w, FS, [(0, 10)], unit_ms2=-1.0)
+    with pytest.raises(ValueError, match=r"points must have shape \(n, 3\), got shape \(10, 2\)"):
+        fit_ellipsoid(w[:, :2])
+    with pytest.raises(ValueError, match=r"rigid_body must have shape \(10, 3, 3\), got shape \(9, 3, 3\)"):
+        fit_ellipsoid(w, rigid_body=np.zeros((9, 3, 3)))
+    with pytest.raises(ValueError, match=r"radius must be a finite positive number, got '1\.0'"):
+        fit_ellipsoid(w, "1.0")
+    with pytest.raises(ValueError, match=r"fs_hz must be a positive finite sampling rate in Hz, got -200\.0"):
+        calibrate_gyro(np.zeros(100), -200.0)
+    with pytest.raises(ValueError, match=r"counts must have shape \(n, 3\), got shape \(10, 2\)"):
+        calibrate_trunk_accelerometer(w[:, :2], FS)
+    with pytest.raises(ValueError, match=r"mag_counts must have shape \(n, 3\), got shape \(10,\)"):
+        calibrate_magnetometer(w[:, 0])
+    for step in (0, 1.5, True):
+        with pytest.raises(ValueError, match=rf"step must be an integer >= 1, got {step!r}$"):
+            calibrate_magnetometer(w, step=step)
+
+
 def test_undetermined_lever_arm_has_infinite_standard_error():
     # no rotation at all: the lever arm is not determined by the data, and must not look exact
     m = sphere_directions(40, 12)
@@ -524,7 +552,7 @@ def test_trunk_accelerometer_positions_trimmed_to_their_still_core():
     scale_core = np.max(np.abs(np.diag(core.S) / np.diag(TRUE_TRUNK.S_array) - 1))
     assert err_core < 0.5 and scale_core < 0.001
     assert scale_core < scale_lab / 3 and err_core < err_lab
-    with pytest.raises(ValueError, match="core_n_sigma"):
+    with pytest.raises(ValueError, match=r"core_n_sigma must be a finite positive number, got 0\.0"):
         calibrate_trunk_accelerometer(raw, FS, core_n_sigma=0.0)
 
 

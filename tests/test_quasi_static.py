@@ -80,7 +80,7 @@ def test_mode_ties_and_resolution():
     assert mode_1d([1, 1, 2, 2, 5]) == 1.5
     assert mode_1d([0.101, 0.099, 0.5], resolution=0.01) == pytest.approx(0.1)
     assert np.isnan(mode_1d([np.nan]))
-    with pytest.raises(ValueError, match="resolution"):
+    with pytest.raises(ValueError, match=r"resolution must be a finite positive number, got 0$"):
         mode_1d([1, 2], resolution=0)
 
 
@@ -94,14 +94,42 @@ def test_manual_ranges_override():
 
 def test_bad_arguments_named():
     x = np.zeros(100)
-    with pytest.raises(ValueError, match="min_duration_s"):
+    with pytest.raises(ValueError, match=r"min_duration_s=1\.0 needs fs_hz, the sampling rate in Hz; got fs_hz=None"):
         detect_quasi_static(x, None, min_duration_s=1.0)
-    with pytest.raises(ValueError, match="tolerance"):
+    with pytest.raises(ValueError, match=r"tolerance must be finite values >= 0 \(one, or one per axis: 1\), got -1$"):
         detect_quasi_static(x, 200.0, tolerance=-1)
     with pytest.raises(ValueError, match="valid"):
         detect_quasi_static(x, 200.0, valid=np.ones(5, bool))
-    with pytest.raises(ValueError, match="signal"):
+    with pytest.raises(ValueError, match=r"signal has 0 sample\(s\); at least 1 are needed"):
         detect_quasi_static(np.zeros((0, 3)), 200.0)
+
+
+def test_number_arguments_checked_with_their_value():
+    x = np.zeros((100, 3))
+    with pytest.raises(ValueError, match=r"fs_hz must be a positive finite sampling rate in Hz, got 0\.0"):
+        detect_quasi_static(x, 0.0)
+    with pytest.raises(ValueError, match=r"fs_hz must be a positive finite sampling rate in Hz, got -200\.0"):
+        detect_quasi_static(x, -200.0, min_duration_s=1.0)
+    with pytest.raises(ValueError, match=r"min_duration_s must be a finite positive number, got 0\.0"):
+        detect_quasi_static(x, 200.0, min_duration_s=0.0)
+    with pytest.raises(ValueError, match=r"min_samples must be an integer >= 2, got 1$"):
+        detect_quasi_static(x, min_samples=1)
+    with pytest.raises(ValueError, match=r"min_samples must be an integer >= 2, got 20\.5"):
+        detect_quasi_static(x, min_samples=20.5)
+    with pytest.raises(ValueError, match=r"tolerance must be finite values >= 0 \(one, or one per axis: 3\), "
+                                         r"got \[1\.0, 2\.0\]"):
+        detect_quasi_static(x, 200.0, tolerance=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"tolerance must be finite values >= 0 \(one, or one per axis: 3\), "
+                                         r"got '30'"):
+        detect_quasi_static(x, 200.0, tolerance="30")
+    with pytest.raises(ValueError, match=r"core_n_mad must be a finite positive number, got 0\.0"):
+        detect_quasi_static(x, 200.0, core_tolerance=1.0, core_n_mad=0.0)
+    with pytest.raises(ValueError, match=r"signal must have shape \(n,\) or \(n, m\), got shape \(2, 2, 2\)"):
+        still_core(np.zeros((2, 2, 2)), 0, 2, 1.0)
+    # one tolerance per axis, or one for all: the same positions
+    steps = np.r_[np.zeros((300, 2)), np.full((300, 2), 500.0)]
+    assert (detect_quasi_static(steps, 200.0, tolerance=30).intervals
+            == detect_quasi_static(steps, 200.0, tolerance=[30, 30]).intervals == ((0, 300), (300, 600)))
 
 
 def test_still_core_trims_the_slow_start_and_end_of_the_moves():
@@ -125,7 +153,8 @@ def test_still_core_trims_the_slow_start_and_end_of_the_moves():
     # an interval with nothing still in it has an empty core
     ramp = np.linspace(0, 100, 200)
     assert still_core(ramp, 0, 200, 0.5)[1] - still_core(ramp, 0, 200, 0.5)[0] < 5
-    with pytest.raises(ValueError, match="core_tolerance"):
+    with pytest.raises(ValueError, match=r"core_tolerance must be finite values >= 0 \(one, or one per axis: 3\), "
+                                         r"got -1\.0$"):
         detect_quasi_static(x, 200.0, tolerance=30, core_tolerance=-1.0)
     with pytest.raises(ValueError, match="core_n_mad=3.0 widens the still-core trimming: give core_tolerance"):
         detect_quasi_static(x, 200.0, tolerance=30, core_n_mad=3.0)

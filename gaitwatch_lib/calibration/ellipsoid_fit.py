@@ -11,12 +11,12 @@ offsets. The calibrations of the trunk's sensors that use it are in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2
 from gaitwatch_lib.device.profile import EllipsoidCal
 from gaitwatch_lib.errors import CalibrationError
@@ -175,9 +175,7 @@ def skew_matrices(w) -> np.ndarray:
     -------
     ndarray, shape (n, 3, 3)
     """
-    w = np.asarray(w, dtype=float)
-    if w.ndim != 2 or w.shape[1] != 3:
-        raise ValueError(f"w: expected shape (n, 3); got {w.shape}")
+    w = _checks.array_n3("w", w)
     out = np.zeros((w.shape[0], 3, 3))
     out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
     out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
@@ -248,15 +246,11 @@ def rigid_body_matrices(gyro_rps, fs_hz: float, intervals, *, reading: str = "gr
     >>> print(K[0] @ [0.1, 0.0, 0.0])                 # centripetal, towards the centre
     [-0.4  0.   0. ]
     """
-    w = np.asarray(gyro_rps, dtype=float)
-    if w.ndim != 2 or w.shape[1] != 3:
-        raise ValueError(f"gyro_rps: expected shape (n, 3) in rad/s; got {w.shape}")
-    if not fs_hz > 0:
-        raise ValueError(f"fs_hz={fs_hz!r}: must be > 0")
+    w = _checks.array_n3("gyro_rps", gyro_rps)
+    _checks.sampling_rate("fs_hz", fs_hz)
     if reading not in READING_SIGNS:
         raise ValueError(f"reading={reading!r}: expected one of {sorted(READING_SIGNS)}")
-    if not unit_ms2 > 0:
-        raise ValueError(f"unit_ms2={unit_ms2!r}: must be > 0 (m/s^2 per unit of the reference magnitude)")
+    _checks.positive("unit_ms2", unit_ms2)
     if w.shape[0] >= 2:
         dw = np.gradient(w, 1.0 / fs_hz, axis=0)
     else:
@@ -324,6 +318,9 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
         ellipsoid, a fit that does not converge, a degenerate result
         (semi-axes differing by more than ``max_axis_ratio``) or a centre
         outside the points' range (they cover only a cap).
+    ValueError
+        ``points`` not of shape (n, 3), ``rigid_body`` not of shape (n, 3, 3)
+        or ``radius`` not a finite positive number (:mod:`gaitwatch_lib._checks`).
 
     Notes
     -----
@@ -362,20 +359,15 @@ def fit_ellipsoid(points, radius: float = 1.0, *, weights=None, initial=None,
     >>> print(np.round(fit.b, 2), round(fit.S[0, 0], 2))
     [-23.7  -7.   22.9] 256.7
     """
-    v = np.asarray(points, dtype=float)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise ValueError(f"points: expected shape (n, 3); got {v.shape}")
+    v = _checks.array_n3("points", points)
     finite = np.all(np.isfinite(v), axis=1)
     K = None
     if rigid_body is not None:
-        K = np.asarray(rigid_body, dtype=float)
-        if K.shape != (v.shape[0], 3, 3):
-            raise ValueError(f"rigid_body: shape {K.shape}; expected ({v.shape[0]}, 3, 3), one matrix per point")
+        K = _checks.array_shape("rigid_body", rigid_body, (v.shape[0], 3, 3))  # one matrix per point
         finite &= np.all(np.isfinite(K), axis=(1, 2))
         K = K[finite]
     v = v[finite]
-    if not radius > 0 or not math.isfinite(radius):
-        raise ValueError(f"radius={radius!r}: must be a positive reference magnitude (1 g, or the local field)")
+    _checks.positive("radius", radius)
     n = v.shape[0]
     n_params = ELLIPSOID_N_PARAMS + (3 if K is not None else 0)
     min_points = max(int(min_points), n_params)

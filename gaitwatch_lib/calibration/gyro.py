@@ -22,6 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.calibration.common import (AUTO_CAP_DPS, MAX_SCALE_CHANGE, check_channel_kind, clipped_mean,
     resolve_tolerance, saturated_counts)
 from gaitwatch_lib.calibration.quasi_static import (LAB_TOLERANCE_COUNTS, QuasiStaticPositions,
@@ -376,8 +377,7 @@ def calibrate_gyro(raw, fs_hz: float, *, sense: int | None = None, channel: int 
     n = u.size
     if n < 3:
         raise CalibrationError(f"raw: {n} samples; a gyroscope calibration needs a static period and turns")
-    if not fs_hz > 0:
-        raise ValueError(f"fs_hz={fs_hz!r}: must be > 0")
+    _checks.sampling_rate("fs_hz", fs_hz)
     if profile is None and channel is not None:
         profile = default_profile()
     spec = check_channel_kind(profile, channel, "gyro", "calibrate_gyro") if check_kind else None

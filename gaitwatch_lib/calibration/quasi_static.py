@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitwatch_lib import _checks
+
 #: The lab's parameters (counts, samples at 200 Hz, counts).
 LAB_TOLERANCE_COUNTS = 30.0
 LAB_MIN_SAMPLES = 200
@@ -147,8 +149,7 @@ def mode_1d(values, resolution: float | None = None) -> float:
     if v.size == 0:
         return float("nan")
     if resolution is not None:
-        if not resolution > 0:
-            raise ValueError(f"resolution={resolution!r}: must be > 0")
+        _checks.positive("resolution", resolution)
         v = np.round(v / resolution) * resolution
     u, c = np.unique(v, return_counts=True)
     return float(np.mean(u[c == c.max()]))
@@ -182,7 +183,7 @@ def noise_sigma(signal, fs_hz: float, *, window_s: float = 0.5, quantile: float 
     >>> print(np.round(noise_sigma(x, 200.0), 1))
     [2.]
     """
-    x = _as_2d(signal)
+    x = _checks.array_nm("signal", signal, 1)
     w = max(int(round(window_s * fs_hz)), 4)
     k = x.shape[0] // w
     if k == 0:
@@ -219,15 +220,6 @@ def auto_tolerance(signal, fs_hz: float, *, n_sigma: float = 8.0, floor: float =
     ndarray, shape (m,)
     """
     return np.maximum(float(floor), n_sigma * noise_sigma(signal, fs_hz, window_s=window_s))
-
-
-def _as_2d(signal, name="signal") -> np.ndarray:
-    x = np.asarray(signal, dtype=float)
-    if x.ndim == 1:
-        x = x[:, None]
-    if x.ndim != 2 or x.shape[0] == 0:
-        raise ValueError(f"{name}: expected shape (n,) or (n, m) with n > 0; got {np.shape(signal)}")
-    return x
 
 
 def still_core(signal, start: int, stop: int, tolerance, *, smooth_samples: int = 10) -> tuple[int, int]:
@@ -268,7 +260,7 @@ def still_core(signal, start: int, stop: int, tolerance, *, smooth_samples: int 
     >>> print(still_core(x, 0, x.size, 2.0))
     (36, 245)
     """
-    x = _as_2d(signal)[int(start):int(stop)]
+    x = _checks.array_nm("signal", signal, 1)[int(start):int(stop)]
     if x.shape[0] == 0:
         return int(start), int(start)
     tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (x.shape[1],))
@@ -339,6 +331,15 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
     -------
     QuasiStaticPositions
 
+    Raises
+    ------
+    ValueError
+        A signal not of shape (n,) or (n, m) with n > 0; ``fs_hz`` not a
+        positive finite rate (or missing with ``min_duration_s``);
+        ``tolerance`` or ``core_tolerance`` not finite values >= 0 (one, or
+        one per axis); ``min_samples`` not an integer >= 2
+        (:mod:`gaitwatch_lib._checks`).
+
     Notes
     -----
     Interval ``[i, j)`` starts at sample ``i`` and grows while
@@ -357,30 +358,23 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
     >>> print(pos.n_positions, pos.modes.ravel())
     2 [100. 900.]
     """
-    x = _as_2d(signal)
+    x = _checks.array_nm("signal", signal, 1)
     n, m = x.shape
-    tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (m,)) if np.ndim(tolerance) else None
-    if tol is None:
-        tol = np.full(m, float(tolerance))
-    if not np.all(tol >= 0) or not np.all(np.isfinite(tol)):
-        raise ValueError(f"tolerance={tolerance!r}: must be finite values >= 0 in the signal's units "
-                         f"(one, or one per axis: {m})")
+    tol = _checks.nonnegative_per_axis("tolerance", tolerance, m)
     if min_samples is None:
         if min_duration_s is not None:
-            if fs_hz is None or not fs_hz > 0:
-                raise ValueError(f"min_duration_s={min_duration_s!r} needs fs_hz > 0; got fs_hz={fs_hz!r}")
-            if not min_duration_s > 0:
-                raise ValueError(f"min_duration_s={min_duration_s!r}: must be > 0 seconds")
+            if fs_hz is None:
+                raise ValueError(f"min_duration_s={min_duration_s!r} needs fs_hz, the sampling rate in Hz; "
+                                 "got fs_hz=None")
+            _checks.sampling_rate("fs_hz", fs_hz)
+            _checks.positive("min_duration_s", min_duration_s)
             min_samples = int(np.ceil(min_duration_s * fs_hz))
         elif fs_hz is not None:
-            if not fs_hz > 0:
-                raise ValueError(f"fs_hz={fs_hz!r}: must be > 0")
+            _checks.sampling_rate("fs_hz", fs_hz)
             min_samples = int(np.ceil(1.0 * fs_hz))
         else:
             min_samples = LAB_MIN_SAMPLES
-    min_samples = int(min_samples)
-    if min_samples < 2:
-        raise ValueError(f"min_samples={min_samples}: must be >= 2")
+    min_samples = _checks.integer("min_samples", min_samples, minimum=2)
     if min_separation is None:
         sep = tol.copy()
     else:
@@ -421,11 +415,9 @@ def detect_quasi_static(signal, fs_hz: float | None = None, *, tolerance: float 
     removed = {}  # trimmed interval -> samples taken off its edges
     core_tol = None
     if core_tolerance is not None:
-        core_tol = np.broadcast_to(np.asarray(core_tolerance, dtype=float), (m,)).copy()
-        if not np.all(core_tol >= 0) or not np.all(np.isfinite(core_tol)):
-            raise ValueError(f"core_tolerance={core_tolerance!r}: must be finite values >= 0 in the signal's units")
-        if core_n_mad is not None and not (core_n_mad > 0 and np.isfinite(core_n_mad)):
-            raise ValueError(f"core_n_mad={core_n_mad!r}: must be a positive number of robust sigma, or None")
+        core_tol = _checks.nonnegative_per_axis("core_tolerance", core_tolerance, m)
+        if core_n_mad is not None:
+            _checks.positive("core_n_mad", core_n_mad)
         trimmed = []
         for a, b in cands:
             tol_ab = core_tol
@@ -484,7 +476,7 @@ def positions_from_ranges(signal, ranges, *, mode_resolution: float | None = Non
     QuasiStaticPositions
         One position per range, in the order given (no distinctness filter).
     """
-    x = _as_2d(signal)
+    x = _checks.array_nm("signal", signal, 1)
     n, m = x.shape
     ok = np.all(np.isfinite(x), axis=1)
     if valid is not None:

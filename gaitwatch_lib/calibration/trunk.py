@@ -19,12 +19,12 @@ Units: raw ADC counts in, g / Gauss out; body axes as in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.calibration.common import AUTO_CAP_G, MAX_SCALE_CHANGE, resolve_tolerance, saturated_counts
 from gaitwatch_lib.calibration.ellipsoid_fit import (ELLIPSOID_N_PARAMS, EllipsoidFit, fit_ellipsoid,
     rigid_body_matrices)
@@ -238,9 +238,7 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
     and no transition sample (linear acceleration) reaches the fit: the
     lab's defect of fitting the whole raw signal is not copied.
     """
-    v = np.asarray(counts, dtype=float)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise ValueError(f"counts: expected shape (n, 3); got {v.shape}")
+    v = _checks.array_n3("counts", counts)
     sat = saturated_counts(v) if saturated is None else np.asarray(saturated, dtype=bool)
     n_sat = int(sat.sum())
     flags = [f"{n_sat} saturated samples excluded"] if n_sat else []
@@ -252,9 +250,7 @@ def calibrate_trunk_accelerometer(counts, fs_hz: float, *, radius: float = 1.0,
         tol = resolve_tolerance(tolerance, v[~sat], fs_hz, cap=cap)
         core = None
         if core_n_sigma is not None:
-            if not (core_n_sigma > 0 and math.isfinite(core_n_sigma)):
-                raise ValueError(f"core_n_sigma={core_n_sigma!r}: must be a positive number of noise sigma, "
-                                 "or None")
+            _checks.positive("core_n_sigma", core_n_sigma)
             core = core_n_sigma * np.nan_to_num(noise_sigma(v[~sat], fs_hz))
         pos = detect_quasi_static(v, fs_hz, tolerance=tol, min_duration_s=min_duration_s,
                                   min_separation=min_separation, valid=~sat, mode_resolution=mode_resolution,
@@ -349,11 +345,8 @@ def calibrate_magnetometer(mag_counts, *, radius: float = 0.482352, base: Ellips
     selection is needed (manual 3.0.5): the fit of :func:`~gaitwatch_lib.calibration.ellipsoid_fit.fit_ellipsoid`
     runs on all valid samples.
     """
-    m = np.asarray(mag_counts, dtype=float)
-    if m.ndim != 2 or m.shape[1] != 3:
-        raise ValueError(f"mag_counts: expected shape (n, 3); got {m.shape}")
-    if not int(step) >= 1:
-        raise ValueError(f"step={step!r}: must be an integer >= 1")
+    m = _checks.array_n3("mag_counts", mag_counts)
+    _checks.integer("step", step, minimum=1)
     sat = magnetometer_saturation(m) if saturated is None else np.asarray(saturated, dtype=bool)
     keep = ~sat & np.all(np.isfinite(m), axis=1)
     if sample_ranges is not None:
