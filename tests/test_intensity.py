@@ -69,13 +69,13 @@ def test_zero_signal_is_calm():
 def test_bad_inputs():
     with pytest.raises(ValueError, match="at least one frame"):
         fsd_intensity(np.ones(10))
-    with pytest.raises(ValueError, match="signal"):
+    with pytest.raises(ValueError, match=r"signal must be one-dimensional \(n,\), got shape \(30, 2\)"):
         fsd_intensity(np.ones((30, 2)))
     with pytest.raises(ValueError, match=r"signal\[3\]"):
         fsd_intensity(np.r_[np.ones(3), np.nan, np.ones(30)])
-    with pytest.raises(ValueError, match="shift_samples"):
+    with pytest.raises(ValueError, match=r"shift_samples must be an integer in 1 \.\.\. 20, got 25"):
         fsd_intensity(np.ones(100), shift_samples=25)
-    with pytest.raises(ValueError, match="threshold_db"):
+    with pytest.raises(ValueError, match=r"threshold_db must be finite, got nan"):
         fsd_intensity(np.ones(100), threshold_db=np.nan)
 
 
@@ -101,3 +101,22 @@ def test_mask_covers_frames_exactly():
             expect[s:s + 20] = True
     expect[res.frame_start[-1] + 20:] = res.frame_intense[-1]
     np.testing.assert_array_equal(res.mask, expect)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"frame_samples": 1}, r"frame_samples must be an integer in 2 \.\.\. 512, got 1"),
+    ({"frame_samples": 600}, r"frame_samples must be an integer in 2 \.\.\. 512, got 600"),
+    ({"frame_samples": 20.5}, r"frame_samples must be an integer in 2 \.\.\. 512, got 20\.5"),
+    ({"shift_samples": 0}, r"shift_samples must be an integer in 1 \.\.\. 20, got 0"),
+    ({"shift_samples": True}, r"shift_samples must be an integer in 1 \.\.\. 20, got True"),
+    ({"threshold_db": "3"}, r"threshold_db must be a finite number, got '3'"),
+])
+def test_bad_frame_arguments_are_named_with_their_value(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        fsd_intensity(np.ones(100), **kwargs)
+
+
+def test_integral_float_frame_sizes_are_accepted():
+    a = 1.0 + 0.01 * np.random.default_rng(0).standard_normal(500)
+    np.testing.assert_array_equal(fsd_intensity(a, frame_samples=20.0, shift_samples=19.0).t_db,
+                                  fsd_intensity(a).t_db)

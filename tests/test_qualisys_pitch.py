@@ -61,8 +61,22 @@ def test_fill_gaps_short_filled_long_left():
     assert rep.filled_fraction == pytest.approx(5 / 400)
     assert rep.remaining_fraction == pytest.approx(63 / 400)
     assert rep.longest_gap_s == pytest.approx(0.6)
-    with pytest.raises(ValueError, match="rate_hz"):
+    with pytest.raises(ValueError, match=r"rate_hz must be a positive finite sampling rate in Hz, got 0\.0"):
         fill_gaps(y, 0.0)
+
+
+def test_marker_arguments_checked_by_name():
+    lower, upper, _ = _segment(np.zeros(4))
+    with pytest.raises(ValueError, match=r"upper_mm must have shape \(n, 3\), got shape \(3,\)"):
+        line_pitch_deg(lower, upper[0])  # one position is not a trajectory (it used to broadcast)
+    with pytest.raises(ValueError, match=r"lower_mm must have shape \(n, 3\), got shape \(4, 2\)"):
+        line_pitch_deg(lower[:, :2], upper)
+    with pytest.raises(ValueError, match=r"lengths must match: lower_mm has 4, upper_mm has 3 samples"):
+        line_pitch_deg(lower, upper[:3])
+    with pytest.raises(ValueError, match=r"max_gap_s must be a finite number >= 0, got -0\.1"):
+        fill_gaps(lower, 100.0, max_gap_s=-0.1)
+    with pytest.raises(ValueError, match=r"rate_hz must be a positive finite sampling rate in Hz, got '100'"):
+        fill_gaps(lower, "100")
 
 
 def _capture(truth, rate=100.0):

@@ -101,3 +101,12 @@ def test_resample_with_the_clock_model():
     ok = np.isfinite(on_gw)
     assert ok[int(2.5 * fs_gw)] and not ok[int(1.5 * fs_gw)]
     assert np.nanmax(np.abs(on_gw[ok] - _pitch_fn(1)(t_gw[ok], 0.0))) < 2.0
+
+
+@pytest.mark.parametrize("name, rates", [("fs_gw_hz", (0.0, 100.0)), ("fs_qs_hz", (200.0, float("nan"))),
+                                         ("fs_qs_hz", (200.0, "100"))])
+def test_refuses_a_bad_sampling_rate_naming_it(name, rates):
+    gw, qs, _, _ = _streams()
+    bad = rates[0] if name == "fs_gw_hz" else rates[1]
+    with pytest.raises(ValueError, match=rf"{name} must be a positive finite sampling rate in Hz, got {bad!r}"):
+        estimate_sync(gw, rates[0], qs, rates[1])

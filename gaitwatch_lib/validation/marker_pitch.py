@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.interpolate
 
+from gaitwatch_lib import _checks
+
 AXIS_VECTORS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 #: The lab's marker labels per segment: lower, upper, back.
@@ -98,9 +100,10 @@ def line_pitch_deg(lower_mm, upper_mm, forward_axis="+x", up_axis="+z"):
     [30.]
     """
     fwd, up = _sagittal_basis(forward_axis, up_axis)
-    d = np.asarray(lower_mm, dtype=float) - np.asarray(upper_mm, dtype=float)
-    if d.ndim != 2 or d.shape[1] != 3:
-        raise ValueError(f"lower_mm and upper_mm must have shape (n, 3); got {d.shape}")
+    lower = _checks.array_n3("lower_mm", lower_mm)
+    upper = _checks.array_n3("upper_mm", upper_mm)
+    _checks.same_length(lower_mm=lower, upper_mm=upper)
+    d = lower - upper
     return np.degrees(np.arctan2(d @ fwd, -(d @ up)))
 
 
@@ -175,10 +178,8 @@ def fill_gaps(positions_mm, rate_hz: float, max_gap_s: float = 0.1, method: str 
     filled : ndarray, same shape
     report : GapReport
     """
-    if rate_hz <= 0 or not np.isfinite(rate_hz):
-        raise ValueError(f"rate_hz={rate_hz!r}: must be a positive frame rate")
-    if max_gap_s < 0:
-        raise ValueError(f"max_gap_s={max_gap_s!r}: must be >= 0")
+    _checks.sampling_rate("rate_hz", rate_hz)
+    _checks.nonnegative("max_gap_s", max_gap_s)
     if method not in ("cubic", "linear"):
         raise ValueError(f"method={method!r}: must be 'cubic' or 'linear'")
     x = np.array(positions_mm, dtype=float, copy=True)

@@ -39,6 +39,7 @@ import scipy.interpolate
 import scipy.optimize
 import scipy.signal
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.errors import SynchronisationError
 
 
@@ -224,9 +225,8 @@ def estimate_sync(gw_rate_dps: dict, fs_gw_hz: float, qs_pitch_deg: dict, fs_qs_
         cross-correlation peak, or windows that disagree with one offset
         and drift.
     """
-    for name, v in (("fs_gw_hz", fs_gw_hz), ("fs_qs_hz", fs_qs_hz)):
-        if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"{name}={v!r}: must be a positive rate in Hz")
+    _checks.sampling_rate("fs_gw_hz", fs_gw_hz)
+    _checks.sampling_rate("fs_qs_hz", fs_qs_hz)
     segs = [s for s in gw_rate_dps if s in qs_pitch_deg]
     if not segs:
         raise SynchronisationError(f"no segment has both GaitWatch rate ({sorted(gw_rate_dps)}) and marker "

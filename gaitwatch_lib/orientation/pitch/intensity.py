@@ -16,6 +16,8 @@ import math
 import numba
 import numpy as np
 
+from gaitwatch_lib import _checks
+
 #: FFT length and number of bins used (the first half).
 FFT_POINTS = 512
 FFT_BINS = 256
@@ -81,17 +83,10 @@ def _spectra(x, starts, frame_samples, window):
 
 
 def _detect(signal, threshold_db, frame_samples, shift_samples, ltsd):
-    x = np.asarray(signal, dtype=float)
-    if x.ndim != 1:
-        raise ValueError(f"signal must be one-dimensional (n,), got shape {x.shape}")
-    fs_, sh_ = int(frame_samples), int(shift_samples)
-    if fs_ != frame_samples or not 2 <= fs_ <= FFT_POINTS:
-        raise ValueError(f"frame_samples must be an integer in 2 ... {FFT_POINTS}, got {frame_samples!r}")
-    if sh_ != shift_samples or not 1 <= sh_ <= fs_:
-        raise ValueError(f"shift_samples must be an integer in 1 ... frame_samples, got {shift_samples!r}")
-    thr = float(threshold_db)
-    if not np.isfinite(thr):
-        raise ValueError(f"threshold_db must be finite, got {threshold_db!r}")
+    x = _checks.array_1d("signal", signal)
+    fs_ = _checks.integer("frame_samples", frame_samples, 2, FFT_POINTS)
+    sh_ = _checks.integer("shift_samples", shift_samples, 1, fs_)  # at most frame_samples
+    thr = _checks.finite("threshold_db", threshold_db)
     if x.size < fs_:
         raise ValueError(f"signal has {x.size} samples; the detector needs at least one frame "
                          f"of frame_samples = {fs_}")
