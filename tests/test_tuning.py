@@ -1,5 +1,7 @@
 """Parameter tuning on a set of trials and the lab's per-trial optimisation."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -7,11 +9,14 @@ from gaitwatch_lib.cli import tune as tune_cli
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS
 from gaitwatch_lib.orientation.methods import LEG, REGISTRY, RIG, method, tuned_methods
-from gaitwatch_lib.orientation.params import (GatedKalmanParams, InertialParams, LeverSmootherParams, SmootherParams,
-    field_names, flatten, params_file_text, read_params_file, rebuild, write_params_file)
-from gaitwatch_lib.orientation.pitch.kalman import KalmanParams, kalman_pitch
+from gaitwatch_lib.orientation.params import (InertialParams, LeverSmootherParams, SmootherParams, field_names,
+    flatten, params_file_text, read_params_file, rebuild, write_params_file)
+from gaitwatch_lib.orientation.pitch.kalman import GatedKalmanParams, KalmanParams, kalman_pitch
+from gaitwatch_lib.orientation.rig_methods import TUNED as RIG_TUNED, WAGYROMAG_PARAMS, WAGYROMAG_PARAMS_FILE
+from gaitwatch_lib.tuning import rig
 from gaitwatch_lib.tuning.legs import TUNABLE, params_file
 from gaitwatch_lib.tuning.search import optimise_per_trial, tune_method, tune_parameters
+from test_cli import RST
 
 
 def make_trials(n_trials=3, n=1500):
@@ -169,3 +174,37 @@ def test_legs_file_written_from_tuning_results_reads_back_and_the_command_refuse
         tune_cli.main(["legs", "--write", str(path)])
     with pytest.raises(SystemExit):
         tune_cli.main(["legs", "--methods", "kf", "--write", str(tmp_path / "new.toml")])
+
+
+def test_wagyromag_file_written_from_tuning_results_is_the_shipped_file(tmp_path):
+    # the writer, given the shipped values, scores, training trials, command and date, writes the shipped file
+    shipped = WAGYROMAG_PARAMS
+    tuned = [(m, shipped.params[m], SimpleNamespace(mean=shipped.training_mean_rmse_deg[m])) for m in RIG_TUNED]
+    text = rig.params_file(tuned, rig.TRAIN_DEFAULT, shipped.source["command"], shipped.source["date"])
+    assert text == WAGYROMAG_PARAMS_FILE.read_text()
+    with pytest.raises(ValueError, match="missing"):
+        rig.params_file(tuned[:1], rig.TRAIN_DEFAULT, "x")
+
+
+def test_tune_wagyromag_refuses_before_reading_the_trials(tmp_path):
+    # tmp_path holds no trial: each refusal comes before the data are read
+    existing = tmp_path / "wagyromag.toml"
+    existing.write_text("keep")
+    with pytest.raises(FileExistsError, match="overwrite"):
+        tune_cli.main(["wagyromag", str(tmp_path), "--write", str(existing)])
+    with pytest.raises(SystemExit):
+        tune_cli.main(["wagyromag", str(tmp_path), "--methods", "kf", "--write", str(tmp_path / "new.toml")])
+    with pytest.raises(SystemExit):
+        tune_cli.main(["wagyromag", str(tmp_path), "--methods", "acc-only"])   # nothing to tune
+    with pytest.raises(FileNotFoundError, match="no Wagyromag trial"):
+        tune_cli.main(["wagyromag", str(tmp_path)])
+    assert existing.read_text() == "keep"
+
+
+@pytest.mark.parametrize("what", ["legs", "wagyromag"])
+def test_tune_help_is_plain_text(what, capsys):
+    with pytest.raises(SystemExit) as exc:
+        tune_cli.main([what, "--help"])
+    text = capsys.readouterr().out
+    assert exc.value.code == 0 and text.startswith(f"usage: gaitwatch tune {what}")
+    assert "--write" in text and not RST.findall(text), text

@@ -1,4 +1,5 @@
-"""Wagyromag rig: reader, calibration as the lab applied it, the rig methods with their frozen parameters.
+"""Wagyromag rig: reader, calibration as the lab applied it, the rig methods with their frozen parameters, the
+benchmark's score and the tuning's command line.
 
 The real files are read from ``shared/data/real/wagyromag`` (skip locally,
 FAIL on CI when missing: see ``conftest.require_real``).
@@ -10,15 +11,20 @@ import numpy as np
 import pytest
 import scipy.io
 
+from gaitwatch_lib.benchmarks.wagyromag import score_rmse_deg, trial_score
+from gaitwatch_lib.cli import tune as tune_cli
 from gaitwatch_lib.cli.bench import wagyromag as bench
 from gaitwatch_lib.conventions import quat_from_axis_angle, quat_to_matrix
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.datasets.wagyromag import (FROZEN_PARAMS, METHODS, PER_TRIAL, TUNING_START, WAGYROMAG_COLUMNS,
-    WAGYROMAG_PARAMS, WAGYROMAG_PARAMS_FILE, calibrate_wagyromag, estimate_pitch, imu_frame_signals, load_wagyromag_calibration,
-    read_wagyromag_csv, rig_pitch_from_gravity_deg, rig_pitch_from_quat_deg, score_rmse_deg)
+from gaitwatch_lib.datasets.wagyromag import (WAGYROMAG_COLUMNS, calibrate_wagyromag, imu_frame_signals,
+    load_wagyromag_calibration, read_wagyromag_csv)
 from gaitwatch_lib.orientation.methods import RIG, method
 from gaitwatch_lib.orientation.params import field_names, flatten
 from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
+from gaitwatch_lib.orientation.rig_methods import (FROZEN_PARAMS, METHODS, PER_TRIAL, TUNED, WAGYROMAG_PARAMS,
+    WAGYROMAG_PARAMS_FILE, estimate_rig_pitch)
+from gaitwatch_lib.orientation.rig_pitch import rig_pitch_from_gravity_deg, rig_pitch_from_quat_deg
+from gaitwatch_lib.tuning.rig import LAB_START, TUNING_START
 
 
 @pytest.fixture
@@ -113,22 +119,25 @@ def test_reader_errors(tmp_path):
 
 
 def test_frozen_methods_on_trial01(trial01):
-    scores = {m: score_rmse_deg(estimate_pitch(trial01, m), trial01) for m in METHODS if m not in PER_TRIAL}
+    scores = {m: score_rmse_deg(estimate_rig_pitch(m, trial01.signals), trial01) for m in METHODS if m not in PER_TRIAL}
     assert scores["acc-only"] > 10.0
     assert scores["kf"] < 0.3 * scores["acc-only"]
     assert scores["smoother"] < scores["kf"]
     assert scores["lever-rts-smoother"] < min(scores["vqf-offline-6d"], scores["smoother"])
     assert scores["lever-rts-smoother"] < 1.5
     assert set(FROZEN_PARAMS) == {m for m in METHODS if method(m, RIG).tuned and m not in PER_TRIAL}
+    assert scores["kf"] == trial_score(trial01, "kf") == trial_score(trial01, "kf", FROZEN_PARAMS["kf"])
 
 
 def test_estimate_pitch_errors(trial01):
     with pytest.raises(KeyError, match="unknown method"):
-        estimate_pitch(trial01, "nope")
+        estimate_rig_pitch("nope", trial01.signals)
     with pytest.raises(ValueError, match="optimised per trial"):
-        estimate_pitch(trial01, "lab-kf")
+        estimate_rig_pitch("lab-kf", trial01.signals)
     with pytest.raises(ValueError, match="KalmanParams"):
-        estimate_pitch(trial01, "kf", {"acc_noise_deg": 1.0})
+        estimate_rig_pitch("kf", trial01.signals, {"acc_noise_deg": 1.0})
+    with pytest.raises(ValueError, match="no parameters"):
+        estimate_rig_pitch("acc-only", trial01.signals, FROZEN_PARAMS["kf"])
     with pytest.raises(ValueError, match="shape"):
         score_rmse_deg(np.zeros(5), trial01)
 
@@ -144,11 +153,19 @@ def test_benchmark_command_lines(wdir, capsys):
         bench.main([str(wdir), "--methods", "nope"])
 
 
+@pytest.mark.parametrize("argv", [["--tune"], ["--write"], ["--train", "01"]])
+def test_the_benchmark_only_scores(tmp_path, argv, capsys):
+    # the tuning is `gaitwatch tune wagyromag`; refused by the parser, before any file is read
+    with pytest.raises(SystemExit) as exc:
+        bench.main([str(tmp_path), *argv])
+    assert exc.value.code == 2 and "unrecognized arguments" in capsys.readouterr().err
+
+
 def test_frozen_parameters_come_from_the_data_file():
     # the file names its training data and command; every tuned method's class is the registry's
     assert WAGYROMAG_PARAMS.path == WAGYROMAG_PARAMS_FILE and WAGYROMAG_PARAMS.source["study"] == "wagyromag"
     assert "01, 02, 03, 04, 05, 06, 07, 08" in WAGYROMAG_PARAMS.source["training_data"]
-    assert WAGYROMAG_PARAMS.source["command"].startswith("gaitwatch bench wagyromag")
+    assert WAGYROMAG_PARAMS.source["command"].startswith("gaitwatch tune wagyromag")
     for name, p in FROZEN_PARAMS.items():
         m = method(name, RIG)
         assert isinstance(p, m.params_class), name
@@ -157,22 +174,29 @@ def test_frozen_parameters_come_from_the_data_file():
         assert {k: flatten(p)[k] for k in fixed} == {k: flatten(TUNING_START[name])[k] for k in fixed}, name
     # the values pasted in the code before the data file (mean RMSE 0.585 deg on 01-08)
     assert flatten(FROZEN_PARAMS["lever-rts-smoother"])["lever_z_m"] == 0.3044914603135586
+    # every tuned method has its start; the lab's, optimised per trial, theirs
+    assert tuple(TUNING_START) == TUNED and set(LAB_START) == set(PER_TRIAL)
+    for name, start in {**TUNING_START, **LAB_START}.items():
+        assert isinstance(start, method(name, RIG).params_class), name
 
 
 def test_tune_write_refuses_to_overwrite_and_writes_a_readable_file(wdir, tmp_path, capsys):
     out = tmp_path / "wagyromag.toml"
     out.write_text("keep")
     with pytest.raises(FileExistsError, match="overwrite"):
-        bench.main([str(wdir), "--tune", "--train", "01", "--write", str(out)])
+        tune_cli.main(["wagyromag", str(wdir), "--train", "01", "--write", str(out)])
     assert out.read_text() == "keep"
     with pytest.raises(SystemExit):
-        bench.main([str(wdir), "--tune", "--methods", "kf", "--write", str(out)])   # a partial file: refused
+        tune_cli.main(["wagyromag", str(wdir), "--methods", "kf", "--write", str(out)])   # a partial file: refused
+    with pytest.raises(ValueError, match="'99'"):
+        tune_cli.main(["wagyromag", str(wdir), "--train", "01,99", "--methods", "kf"])   # no such trial
 
 
 def test_tune_with_write_reproduces_the_shipped_file_on_one_method(wdir, capsys):
     # the tuning from TUNING_START on trials 01-08 gives back the frozen values bit for bit
-    assert bench.main([str(wdir), "--tune", "--methods", "vqf-offline-6d"]) == 0
+    assert tune_cli.main(["wagyromag", str(wdir), "--methods", "vqf-offline-6d"]) == 0
     (rec,) = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
     assert rec["params"] == {"tau_acc_s": FROZEN_PARAMS["vqf-offline-6d"].tau_acc_s}
-    assert estimate_pitch.__module__ == "gaitwatch_lib.datasets.wagyromag"
+    assert rec["train_trials"] == ["01", "02", "03", "04", "05", "06", "07", "08"]
+    assert estimate_rig_pitch.__module__ == "gaitwatch_lib.orientation.rig_methods"
     assert isinstance(FROZEN_PARAMS["kf"], KalmanParams)

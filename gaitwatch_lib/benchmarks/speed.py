@@ -49,11 +49,12 @@ import numpy as np
 
 from gaitwatch_lib.benchmarks import emit
 from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2, leg_pitch_from_acc_deg, specific_force_from_gravity_positive
-from gaitwatch_lib.datasets.wagyromag import FROZEN_PARAMS, LAB_START
 from gaitwatch_lib.orientation.methods import REGISTRY, RIG, TRIAXIAL
 from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
 from gaitwatch_lib.orientation.pitch.kalman import gated_kalman_pitch
+from gaitwatch_lib.orientation.rig_methods import FROZEN_PARAMS
 from gaitwatch_lib.orientation.rig_pitch import RigSignals
+from gaitwatch_lib.tuning.rig import LAB_START
 
 FS_HZ = 100.0
 

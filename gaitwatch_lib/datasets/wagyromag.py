@@ -5,15 +5,22 @@ the GaitWatch lab mounted on a mechanical rig that turns it about one axis;
 a potentiometer on the axis gives the reference angle. The lab used it to
 evaluate its gated Kalman filter (Olivares et al., "Gated Sensor Fusion",
 INMED 2014). The files (``pitch_fast_slow_NN.CSV``, ``calib_wagyromag.mat``,
-``LookUpTableSplineMapRaw2Deg.mat``) and their layout are described in
-``shared/data/real/README.md`` (section ``wagyromag/``); they are read from
-there, never copied into the project.
+``LookUpTableSplineMapRaw2Deg.mat``), their layout and the lab's calibration
+are described in docs/datasets.md, "The Wagyromag pitch rig"; they are read
+from the shared data folder, never copied into the project.
 
 Pipeline::
 
     raw = read_wagyromag_csv(path)                      # integer counts
     cal = load_wagyromag_calibration(directory)         # matrices, look-up
     trial = calibrate_wagyromag(raw, cal)               # physical units
+    signals = trial.signals                             # what the rig methods take
+
+The rig methods run on :attr:`WagyromagTrial.signals`
+(:mod:`gaitwatch_lib.orientation.rig_methods`: by name, with their frozen
+parameters); the Wagyromag benchmark scores them
+(:mod:`gaitwatch_lib.benchmarks.wagyromag`) and ``gaitwatch tune wagyromag``
+tunes them (:mod:`gaitwatch_lib.tuning.rig`).
 
 Rig pitch and the project convention
 ------------------------------------
@@ -35,47 +42,9 @@ lab did.
 
 For 3-D filters (vqf, the quaternion filters) the accelerometer of this
 record, ``acc_g``, is in the lab's swapped axes, which are the gyro's axes
-(:func:`imu_frame_signals`); :func:`rig_pitch_from_quat_deg` turns an
+(:func:`imu_frame_signals`);
+:func:`~gaitwatch_lib.orientation.rig_pitch.rig_pitch_from_quat_deg` turns an
 estimated orientation back into the rig angle.
-
-Estimators (:func:`estimate_pitch`)
------------------------------------
-The rig methods of the registry (:mod:`gaitwatch_lib.orientation.methods`,
-``needs="rig"``; the functions in :mod:`gaitwatch_lib.orientation.rig_pitch`)
-run on :attr:`WagyromagTrial.signals`: the pitch-rate gyro, the accelerometer
-and the lab's FSD mask on ``|a|`` at 6 dB. Their parameters are
-:data:`FROZEN_PARAMS`, read from ``gaitwatch_lib/params/wagyromag.toml``,
-which :func:`gaitwatch_lib.tuning.search.tune_method` produced on trials
-01-08 only, from :data:`TUNING_START` (command: ``gaitwatch bench wagyromag
-DIR --tune --write``). The 2-state filters use the physical
-:class:`~gaitwatch_lib.orientation.pitch.kalman.KalmanParams` with the gyro noise fixed
-at the quantisation noise of the gyro (:data:`WAGYROMAG_GYRO_NOISE_DPS`),
-so only the accelerometer noise and the bias walk are tuned.
-
-- ``acc-only``: the lab's accelerometer angle; ``gyro-integration``:
-  trapezoid integration from the first accelerometer angle.
-- ``kf``, ``gated-kf`` (the lab's FSD mask on ``|a|`` at 6 dB, its own
-  accelerometer noise when intense), ``smoother``: manual section 4.1.3
-  and its offline RTS smoother.
-- ``lever-rts-smoother``, the best offline method here: the sensor sits
-  ``(lever_x_m, lever_z_m)`` from the rig's axis, so the accelerometer also
-  measures the tangential and centripetal acceleration of the rotation,
-  :math:`\dot\omega \times p + \omega \times (\omega \times p)`, which
-  the rate gyro gives (:func:`~gaitwatch_lib.orientation.rig_pitch.lever_compensated_acc_g`;
-  the lab's 10-state EKF removes modelled motion acceleration the same way). The
-  compensated accelerometer angle, plus the accelerometer's mounting angle on the rig
-  arm relative to the potentiometer's zero (``acc_mount_offset_deg``, one
-  constant for the rig, about 1.6 deg), is the observation of the RTS
-  smoother. Five constants, all physical: two noise levels, two lever-arm
-  coordinates (fitted: about 2 cm and 30 cm, the same within a few mm when
-  fitted per trial), one mounting angle (the same within 0.2 deg per trial).
-  ``lever-rts-smoother-no-mount`` leaves the mounting angle out.
-- ``vqf-offline-6d``: vqf's offline 6D filter (``tauAcc`` tuned);
-  ``vqf-offline-6d-mount`` gets the same mounting-angle constant as ours
-  (tuned with ``tauAcc``), so that the two are compared on equal terms.
-- :data:`PER_TRIAL`: the lab's KF and gated KF with ``(alpha, beta)``
-  optimised on each scored trial from :data:`LAB_START` (optimistic by
-  construction).
 """
 
 from __future__ import annotations
@@ -88,15 +57,8 @@ import numpy as np
 import scipy.io
 
 from gaitwatch_lib.errors import CalibrationError, FileFormatError
-from gaitwatch_lib.orientation.methods import RIG, load_params, method as registered, names, tuned_methods
-from gaitwatch_lib.orientation.params import (PARAMS_DIR, GatedKalmanParams, LabGatedKalmanParams,
-    LeverSmootherParams, VqfParams)
 from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
-from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
-from gaitwatch_lib.orientation.pitch.lab import LAB_GATED_CALM, LAB_GATED_INTENSE, LAB_LEG_KF
-from gaitwatch_lib.orientation.rig_pitch import (RigSignals, rig_pitch_from_gravity_deg,  # the rig angle, here too
-    rig_pitch_from_quat_deg)
-from gaitwatch_lib.validation.metrics import rmse_deg
+from gaitwatch_lib.orientation.rig_pitch import RigSignals
 
 #: Sampling rate of the Wagyromag recordings (Hz).
 WAGYROMAG_FS_HZ = 40.0
@@ -105,8 +67,8 @@ WAGYROMAG_GRAVITY_MS2 = 9.797024
 #: The column header of the CSV files (line 2).
 WAGYROMAG_COLUMNS = ("Time", "Ax", "Ay", "Az", "Gx", "Gy", "Gz",
                      "Hx", "Hy", "Hz", "Temp", "AnBat", "Angle")
-#: First sample the lab scored (0-based), after the filter settles.
-WAGYROMAG_SCORE_FROM = 300
+#: FSD threshold of the lab's Wagyromag gating on ``|a|`` (dB).
+WAGYROMAG_FSD_THRESHOLD_DB = 6.0
 
 
 @dataclass(frozen=True)
@@ -344,7 +306,7 @@ def load_wagyromag_calibration(directory) -> WagyromagCalibration:
 
 def calibrate_wagyromag(raw: WagyromagRaw, calibration: WagyromagCalibration,
                         name: str | None = None) -> WagyromagTrial:
-    """Calibrate a Wagyromag recording exactly as the lab did (shared README).
+    """Calibrate a Wagyromag recording exactly as the lab did (docs/datasets.md, "The lab's calibration").
 
     Parameters
     ----------
@@ -464,139 +426,6 @@ def imu_frame_signals(trial: WagyromagTrial):
     return trial.gyro_dps, trial.acc_g
 
 
-# ---------------------------------------------------------------------------
-# the rig methods on a trial, where their tuning starts, and their frozen parameters
-# ---------------------------------------------------------------------------
-
-#: Standard deviation of the gyro's quantisation noise (deg/s): one count of
-#: the pitch-rate axis is 1 / Kg[1, 1] = 12.8 deg/s, a uniform rounding error
-#: has SD step / sqrt(12). Used, not tuned, as ``KalmanParams.gyro_noise_dps``
-#: of every 2-state filter here: it fixes the scale of Q and R (only their
-#: ratios change the estimate), so the tuned values stay physical.
-WAGYROMAG_GYRO_NOISE_DPS = 12.8 / np.sqrt(12.0)
-#: FSD threshold of the lab's Wagyromag gating on ``|a|`` (dB).
-WAGYROMAG_FSD_THRESHOLD_DB = 6.0
-#: Cut-off (Hz) of the zero-phase low-pass before differentiating the rate
-#: for the lever-arm model (the rig's motion is below 3 Hz; the 12.8 deg/s
-#: quantisation is not).
-WAGYROMAG_LEVER_CUTOFF_HZ = 6.0
-
-
-def _kp(acc_noise_deg, bias_walk_dps_per_s):
-    return KalmanParams(gyro_noise_dps=WAGYROMAG_GYRO_NOISE_DPS, bias_walk_dps_per_s=bias_walk_dps_per_s,
-                        acc_noise_deg=acc_noise_deg)
-
-
-#: Where the tuning of each rig method with parameters starts (its fields not
-#: in the registry's ``tuned`` keep these values: the gyro noise, the cut-off,
-#: the absent mount angle of the ``-no-mount`` variant).
-TUNING_START = {
-    "kf": _kp(5.0, 0.1),
-    "gated-kf": GatedKalmanParams(gyro_noise_dps=WAGYROMAG_GYRO_NOISE_DPS, bias_walk_dps_per_s=0.1,
-                                  calm_acc_noise_deg=5.0, intense_acc_noise_deg=20.0),
-    "smoother": _kp(5.0, 0.1),
-    "lever-rts-smoother": LeverSmootherParams(_kp(5.0, 0.1), lever_x_m=0.05, lever_z_m=0.3, acc_mount_offset_deg=1.0,
-                                              cutoff_hz=WAGYROMAG_LEVER_CUTOFF_HZ),
-    "lever-rts-smoother-no-mount": LeverSmootherParams(_kp(5.0, 0.1), lever_x_m=0.05, lever_z_m=0.3,
-                                                       acc_mount_offset_deg=0.0, cutoff_hz=WAGYROMAG_LEVER_CUTOFF_HZ),
-    "vqf-offline-6d": VqfParams(tau_acc_s=3.0),
-    "vqf-offline-6d-mount": VqfParams(tau_acc_s=3.0, acc_mount_offset_deg=1.0),
-}
-#: The lab's filters, optimised on each scored trial (docs/qualisys.md, "The lab's parameter optimisation"),
-#: from the lab's own values (docs/lab-orientation.md, "The lab's parameter values"); printed as
-#: ``NAME-optimised-per-trial``.
-LAB_START = {
-    "lab-kf": LAB_LEG_KF,
-    "lab-gated-kf": LabGatedKalmanParams(LAB_GATED_CALM.alpha, LAB_GATED_CALM.beta, LAB_GATED_INTENSE.alpha,
-                                         LAB_GATED_INTENSE.beta),
-}
-#: The methods optimised per trial (no frozen parameters).
-PER_TRIAL = tuple(LAB_START)
-#: The rig methods with frozen parameters (tuned on trials 01-08).
-TUNED = tuple(n for n in tuned_methods(RIG) if n not in PER_TRIAL)
-#: The file of the frozen parameters.
-WAGYROMAG_PARAMS_FILE = PARAMS_DIR / "wagyromag.toml"
-#: ``wagyromag.toml`` as read (its ``source`` names the training trials, the command and the date).
-WAGYROMAG_PARAMS = load_params(WAGYROMAG_PARAMS_FILE, RIG, TUNED)
-#: Method -> frozen parameter object, tuned on trials 01-08 ONLY (trials 09-16 never used).
-FROZEN_PARAMS = WAGYROMAG_PARAMS.params
-
-
-def score_rmse_deg(estimate_deg, trial: WagyromagTrial, start: int = WAGYROMAG_SCORE_FROM) -> float:
-    """RMSE (degrees) of an angle estimate against the trial's reference, as the lab scored it.
-
-    Parameters
-    ----------
-    estimate_deg : array_like, shape (n,)
-        Rig angle estimate (degrees).
-    trial : WagyromagTrial
-    start : int, default 300
-        First scored sample (the filter settles before it).
-
-    Returns
-    -------
-    float
-        RMSE over samples ``start ...`` against the absolute reference, no
-        offset removed, NaN not skipped
-        (:func:`~gaitwatch_lib.validation.metrics.rmse_deg`).
-
-    Raises
-    ------
-    ValueError
-        If the lengths differ or fewer than ``start + 1`` samples exist.
-    """
-    e = np.asarray(estimate_deg, dtype=float)
-    if e.shape != trial.reference_pitch_deg.shape:
-        raise ValueError(f"estimate_deg has shape {e.shape}, the trial {trial.name} {trial.reference_pitch_deg.shape}")
-    if e.shape[0] <= start:
-        raise ValueError(f"trial {trial.name} has {e.shape[0]} samples; scoring starts at {start}")
-    return rmse_deg(e, trial.reference_pitch_deg, select=slice(start, None), finite_only=False)
-
-
 def intensity_mask(trial: WagyromagTrial) -> np.ndarray:
     """The lab's Wagyromag gating mask: FSD on ``|a|`` at 6 dB, shape (n,) bool (``trial.signals.intense``)."""
     return trial.signals.intense
-
-
-def estimate_pitch(trial: WagyromagTrial, method: str, params=None) -> np.ndarray:
-    """Rig angle of a trial by one of the registry's rig methods.
-
-    Parameters
-    ----------
-    trial : WagyromagTrial
-    method : str
-        A rig method of :mod:`gaitwatch_lib.orientation.methods` (see the
-        module docstring).
-    params : parameter object, optional
-        Of the method's class; default its :data:`FROZEN_PARAMS` (tuned on
-        trials 01-08). Required for the lab's methods (:data:`PER_TRIAL`).
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        Rig angle in degrees (see the module docstring for its relation to
-        :mod:`gaitwatch_lib.conventions`).
-
-    Raises
-    ------
-    KeyError
-        Unknown method (listing the known ones).
-    ValueError
-        Missing parameters, or parameters of another class.
-    """
-    m = registered(method, RIG)
-    if m.params_class is None:
-        m.check_params(params)
-        return m.function(trial.signals)
-    if params is None:
-        if method in PER_TRIAL:
-            raise ValueError(f"{method} needs params (it is optimised per trial)")
-        if method not in FROZEN_PARAMS:
-            raise ValueError(f"no frozen parameters for {method} in {WAGYROMAG_PARAMS_FILE}; run the tuning "
-                             f"(gaitwatch bench wagyromag DIR --tune --write)")
-        params = FROZEN_PARAMS[method]
-    return m.function(trial.signals, m.check_params(params))
-
-
-#: The rig methods, in the order the benchmark prints them.
-METHODS = names(RIG)

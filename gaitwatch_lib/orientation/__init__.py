@@ -10,6 +10,7 @@
 - :mod:`~gaitwatch_lib.orientation.leg_estimators`: the estimators of a thigh or shank unit
 - :mod:`~gaitwatch_lib.orientation.leg_pitch`: a leg unit's methods by name, with the frozen parameters
 - :mod:`~gaitwatch_lib.orientation.rig_pitch`: the methods on the Wagyromag pitch rig
+- :mod:`~gaitwatch_lib.orientation.rig_methods`: the rig's methods by name, with the frozen parameters
 - :mod:`~gaitwatch_lib.orientation.trunk`: the trunk box's orientation by every quaternion method
 - :mod:`~gaitwatch_lib.orientation.figures`: the chapter's figures
 """

@@ -5,8 +5,8 @@ Two ways to choose a method's parameters, kept apart on purpose:
 - :func:`tune_parameters`: parameters chosen on a SET of training trials
   (minimise the mean RMSE over them) and then frozen for any other trial.
   Every tuned default the library ships (``gaitwatch_lib/params/*.toml``:
-  :data:`gaitwatch_lib.datasets.wagyromag.FROZEN_PARAMS`, tuned on trials
-  01-08 of the Wagyromag rig by ``gaitwatch bench wagyromag DIR --tune
+  :data:`gaitwatch_lib.orientation.rig_methods.FROZEN_PARAMS`, tuned on trials
+  01-08 of the Wagyromag rig by ``gaitwatch tune wagyromag DIR
   --write``; :data:`gaitwatch_lib.orientation.leg_pitch.FROZEN_PARAMS`, on a
   simulated training study by ``gaitwatch tune legs --write``) was produced
   by this function.
