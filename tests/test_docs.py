@@ -3,9 +3,10 @@
 (a) Every ``docs/<page>.md`` that the library, the notebooks, the tests or the
     README cite exists; a cited section title (``docs/<page>.md, "Title"``)
     or defect number (``docs/lab-code-defects.md, D10``) exists in that page.
-(b) No file of the project cites the team's shared notes or a path into the
-    shared documentation folder: the project stands on its own. (Reading
-    real recordings from the shared data folder is allowed.) The forbidden
+(b) No file of the project cites the team's shared notes, a path into the
+    shared documentation folder or the shared data folder's README (the data
+    sets are described in docs/datasets.md): the project stands on its own.
+    (Reading real recordings from the shared data folder is allowed.) The forbidden
     strings are built from parts so that this file does not trip its own check.
 (c) Every page starts with a ``# `` title, ``docs/README.md`` links every
     other page, and every link between the pages (with its ``#anchor``)
@@ -136,6 +137,7 @@ FORBIDDEN = {
     "a path into the shared docs folder": re.compile(_SHARED + r"[\\/]+" + "docs", re.I),
     "the shared docs folder built in code": re.compile(_SHARED + r"_dir\(\)\s*/\s*['\"]" + "docs", re.I),
     "the manual's file by name": re.compile("gaitwatch-user-" + "manual", re.I),
+    "the shared data folder's README": re.compile("data" + r"[\\/]+" + "real" + r"[\\/]+" + "README", re.I),
 }
 CHECKED_ROOTS = ("gaitwatch_lib", "notebooks", "tests", "README.md", "docs")
 
