@@ -143,3 +143,89 @@ def test_jupyterlab_sees_the_repository_and_offers_the_project_kernel(tmp_path):
     assert cfg["MappingKernelManager"]["default_kernel_name"] == bootstrap.KERNEL_NAME
     assert cfg["KernelSpecManager"]["allowed_kernelspecs"] == [bootstrap.KERNEL_NAME]
     assert (tmp_path / "etc" / "jupyter" / "jupyter_server_config.json").exists()
+
+
+# --------------------------------------------------------------------------
+# The lock: Linux, macOS and Windows at once
+# --------------------------------------------------------------------------
+
+def _platform_env(name):
+    from packaging.markers import default_environment
+
+    return dict(default_environment(), **bootstrap.PLATFORMS[name], python_version="3.11",
+                python_full_version="3.11.7", implementation_name="cpython",
+                platform_python_implementation="CPython")
+
+
+def _subset(profile, platform):
+    from packaging.markers import Marker
+
+    env = _platform_env(platform)
+    return {e["req"].split("==")[0].lower().replace("_", "-"): e["req"].split("==")[1]
+            for e in bootstrap.lock_entries(ENV, profile) if not e.get("marker") or Marker(e["marker"]).evaluate(env)}
+
+
+@pytest.mark.parametrize("profile", sorted(ENV["profiles"]))
+def test_the_lock_on_linux_is_the_tested_pins(profile):
+    """The lock changes no version: on Linux it is exactly the profile's pins."""
+    pins = {_name(p): p.split("==")[1] for p in bootstrap.profile_packages(ENV["profiles"], profile)}
+    assert _subset(profile, "linux") == pins
+
+
+@pytest.mark.parametrize("profile", sorted(ENV["profiles"]))
+def test_every_pin_of_the_lock_has_its_hashes(profile):
+    for e in bootstrap.lock_entries(ENV, profile):
+        assert e["hashes"] and all(h.startswith("sha256:") and len(h) == 71 for h in e["hashes"]), e["req"]
+
+
+@pytest.mark.parametrize("platform", sorted(bootstrap.PLATFORMS))
+@pytest.mark.parametrize("profile", sorted(ENV["profiles"]))
+def test_the_lock_covers_every_platforms_requirements(profile, platform):
+    """Every pinned package's dependencies, its markers evaluated for the platform, are pinned for it."""
+    from packaging.markers import Marker
+    from packaging.requirements import Requirement
+
+    subset = _subset(profile, platform)
+    env = dict(_platform_env(platform), extra="")
+    unread, missing = [], []
+    for name in subset:
+        try:
+            requires = md.requires(name) or []
+        except md.PackageNotFoundError:
+            unread.append(name)  # not installed on this machine (another platform's package)
+            continue
+        for text in requires:
+            r = Requirement(text)
+            if r.marker is None or r.marker.evaluate(env):
+                if r.name.lower().replace("_", "-") not in subset:
+                    missing.append(f"{name} needs {r}")
+    assert not missing, missing
+    # what this machine cannot read: the other platforms' own packages (appnope, colorama, pywinpty:
+    # they declare no dependencies) and, outside .venv-teach, the teach profile's own pins
+    teach_only = set(_subset("teach", "linux")) - set(_subset("run", "linux"))
+    assert set(unread) <= {"appnope", "colorama", "pywinpty"} | teach_only, unread
+    if platform == "darwin":
+        assert "appnope" in subset  # ipykernel's macOS dependency: pip check failed without it
+    if platform == "win32":
+        assert "colorama" in subset
+        assert profile != "teach" or "pywinpty" in subset
+
+
+def test_the_python_check_knows_the_micro_version():
+    spec = {"requires": ">=3.11.5,<3.12"}
+    bootstrap.check_python(spec, (3, 11, 7))
+    for bad in ((3, 11, 2), (3, 12, 0), (3, 10, 9)):
+        with pytest.raises(SystemExit, match="asks for Python >=3.11.5,<3.12"):
+            bootstrap.check_python(spec, bad)
+
+
+def test_the_lock_writer_round_trips():
+    compiled = ("appnope==1.0.0 ; sys_platform == 'darwin' \\\n    --hash=sha256:" + "a" * 64 + " \\\n"
+                "    --hash=sha256:" + "b" * 64 + "\nnumpy==2.0.0 \\\n    --hash=sha256:" + "c" * 64 + "\n")
+    entries = bootstrap.parse_compiled(compiled)
+    assert entries == [{"req": "appnope==1.0.0", "marker": "sys_platform == 'darwin'",
+                        "hashes": ["sha256:" + "a" * 64, "sha256:" + "b" * 64]},
+                       {"req": "numpy==2.0.0", "marker": "", "hashes": ["sha256:" + "c" * 64]}]
+    doc = tomllib.loads(bootstrap.lock_toml({"run": entries}, "uv 0", "uv pip compile"))
+    back = [dict(e, marker=e.get("marker", "")) for e in doc["lock"]["run"]]
+    assert back == entries
