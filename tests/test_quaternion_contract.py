@@ -114,7 +114,7 @@ def test_registry_records_each_filters_parameter_class():
                                   qf.madgwick_orientation(gyro, acc, FS, params=params))
     np.testing.assert_array_equal(qf.QUATERNION_FILTERS["mekf-offline"](gyro, acc, FS, saturated=sat),
                                   qf.mekf_orientation(gyro, acc, FS, offline=True, saturated=sat))
-    with pytest.raises(TypeError, match="MadgwickParams"):
+    with pytest.raises(ValueError, match="params must be a MadgwickParams, got MekfParams"):
         f(gyro, acc, FS, params=qf.MekfParams())
 
 

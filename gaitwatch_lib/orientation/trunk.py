@@ -4,7 +4,9 @@ The box (type C unit) has a triaxial accelerometer, gyroscope and
 magnetometer; its orientation is estimated with the quaternion methods of
 manual section 4.2 (:mod:`gaitwatch_lib.orientation.quaternion`) and with vqf
 (:mod:`gaitwatch_lib.orientation.peers`), all in the project's convention
-(:mod:`gaitwatch_lib.conventions`).
+(:mod:`gaitwatch_lib.conventions`), each taken by name from the method
+registry (:data:`gaitwatch_lib.orientation.methods.REGISTRY`, family
+``"triaxial"``).
 """
 
 from __future__ import annotations
@@ -12,9 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 from gaitwatch_lib.conventions import quat_to_euler_zyx
-from gaitwatch_lib.orientation.peers import vqf_orientation
+from gaitwatch_lib.orientation.methods import REGISTRY, TRIAXIAL
 from gaitwatch_lib.orientation.quaternion.madgwick import gradient_descent_observation
-from gaitwatch_lib.orientation.quaternion.registry import QUATERNION_FILTERS
+
+#: The registry's quaternion filters (triaxial methods of family ``"quaternion"``), which take ``saturated``.
+QUATERNION_METHODS = tuple(name for name, m in REGISTRY[TRIAXIAL].items() if m.family == "quaternion")
+#: The registry's vqf method the trunk's ``"vqf-offline"`` is.
+VQF_METHOD = "vqf-offline-6d"
 
 
 def trunk_quaternions(signals, methods=None, with_vqf: bool = True) -> dict:
@@ -28,10 +34,11 @@ def trunk_quaternions(signals, methods=None, with_vqf: bool = True) -> dict:
         gravity-positive g, ``mag_gauss`` (n, 3), ``saturated["trunk/acc"]``
         (n,) bool if present, ``fs_hz``.
     methods : iterable of str, optional
-        Keys of :data:`~gaitwatch_lib.orientation.quaternion.registry.QUATERNION_FILTERS`
-        (6D: gyroscope and accelerometer, default parameters); default all.
+        Names of the registry's quaternion filters (:data:`QUATERNION_METHODS`:
+        6D, gyroscope and accelerometer, default parameters); default all.
     with_vqf : bool, default True
-        Add ``"vqf-offline"`` (:func:`~gaitwatch_lib.orientation.peers.vqf_orientation`).
+        Add ``"vqf-offline"``: the registry's :data:`VQF_METHOD`
+        (:func:`~gaitwatch_lib.orientation.peers.vqf_orientation` offline, its defaults).
 
     Returns
     -------
@@ -64,13 +71,13 @@ def trunk_quaternions(signals, methods=None, with_vqf: bool = True) -> dict:
     sat = signals.saturated.get("trunk/acc")
     fs = signals.fs_hz
     out = {}
-    for name in methods or QUATERNION_FILTERS:
-        if name not in QUATERNION_FILTERS:
-            raise ValueError(f"method {name!r}: must be one of {list(QUATERNION_FILTERS)}")
-        out[name] = QUATERNION_FILTERS[name](gyr, acc, fs, saturated=sat)
+    for name in methods or QUATERNION_METHODS:
+        if name not in QUATERNION_METHODS:
+            raise ValueError(f"method {name!r}: must be one of {list(QUATERNION_METHODS)}")
+        out[name] = REGISTRY[TRIAXIAL][name].function(gyr, acc, fs, saturated=sat)
     out["gradient-descent (acc+mag)"] = gradient_descent_observation(acc, signals.mag_gauss, saturated=sat)
     if with_vqf:
-        out["vqf-offline"] = vqf_orientation(gyr, acc, fs, offline=True)
+        out["vqf-offline"] = REGISTRY[TRIAXIAL][VQF_METHOD].function(gyr, acc, fs)
     return out
 
 

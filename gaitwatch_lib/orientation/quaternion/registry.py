@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.orientation.quaternion.gyro import GyroIntegrationParams, gyro_integration_orientation
 from gaitwatch_lib.orientation.quaternion.gyro_reference import gyro_integration_orientation_reference
 from gaitwatch_lib.orientation.quaternion.madgwick import MadgwickParams, madgwick_orientation
@@ -52,11 +53,15 @@ class QuaternionFilter:
     options: dict = field(default_factory=dict)
 
     def __call__(self, gyro_rps, acc_g, fs_hz, saturated=None, params=None):
-        """Quaternions (n, 4) body -> navigation; ``params`` None: ``params_class()``."""
+        """Quaternions (n, 4) body -> navigation; ``params`` None: ``params_class()``.
+
+        Raises ValueError (:func:`gaitwatch_lib._checks.instance`) if ``params``
+        is not a ``params_class``.
+        """
         if params is None:
             params = self.params_class()
-        elif not isinstance(params, self.params_class):
-            raise TypeError(f"params must be a {self.params_class.__name__}, got {type(params).__name__}")
+        else:
+            _checks.instance("params", params, self.params_class)
         return self.function(gyro_rps, acc_g, fs_hz, saturated=saturated, params=params, **self.options)
 
 
