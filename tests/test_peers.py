@@ -5,6 +5,7 @@ import pytest
 
 from gaitwatch_lib import conventions as cv
 from gaitwatch_lib.orientation import peers
+from gaitwatch_lib.orientation.params import VqfParams
 
 FS = 100.0
 
@@ -45,13 +46,29 @@ def test_vqf_batch_is_the_online_filter():
     assert np.array_equal(peers.vqf_batch(gyro, acc, FS), peers.vqf_orientation(gyro, acc, FS, offline=False))
 
 
-def test_vqf_params_are_passed():
+@pytest.mark.parametrize("offline", [True, False])
+def test_vqf_params_are_passed(offline):
     gyro, acc = static_reading(0.0, 30.0, 0.0, n=50)
     acc = acc.copy()
     acc[25:] = static_reading(0.0, 0.0, 0.0, n=25)[1]  # sudden change of tilt
-    slow = peers.vqf_batch(gyro, acc, FS, tauAcc=10.0)
-    fast = peers.vqf_batch(gyro, acc, FS, tauAcc=0.1)
+    slow = peers.vqf_orientation(gyro, acc, FS, offline=offline, params=VqfParams(tau_acc_s=10.0))
+    fast = peers.vqf_orientation(gyro, acc, FS, offline=offline, params=VqfParams(tau_acc_s=0.1))
     assert cv.quat_pitch_deg(slow[-1]) > cv.quat_pitch_deg(fast[-1]) + 1.0
+    np.testing.assert_array_equal(peers.vqf_batch(gyro, acc, FS, params=VqfParams(0.1)),
+                                  peers.vqf_orientation(gyro, acc, FS, offline=False, params=VqfParams(0.1)))
+    # vqf's own default tauAcc is 3 s: None and VqfParams(3.0) are the same filter
+    np.testing.assert_array_equal(peers.vqf_orientation(gyro, acc, FS, offline=offline),
+                                  peers.vqf_orientation(gyro, acc, FS, offline=offline, params=VqfParams(3.0)))
+
+
+def test_vqf_params_must_be_one_vqf_params_object():
+    gyro, acc = static_reading(0.0, 30.0, 0.0, n=50)
+    with pytest.raises(ValueError, match=r"params must be a VqfParams, got dict \{'tauAcc': 1\.0\}"):
+        peers.vqf_orientation(gyro, acc, FS, params={"tauAcc": 1.0})
+    with pytest.raises(TypeError, match="tauAcc"):
+        peers.vqf_orientation(gyro, acc, FS, tauAcc=1.0)  # vqf's own keywords are gone
+    with pytest.raises(ValueError, match="VqfParams.tau_acc_s must be a finite positive number"):
+        VqfParams(tau_acc_s=0.0)
 
 
 def test_vqf_9d_heading_follows_the_magnetometer():

@@ -38,6 +38,7 @@ import numpy as np
 
 from gaitwatch_lib import _checks
 from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2, quat_multiply, specific_force_from_gravity_positive
+from gaitwatch_lib.orientation.params import VqfParams
 
 #: Quaternion of the half turn about x that maps vqf's z-up navigation frame onto ours (z down).
 Q_ZUP_TO_ZDOWN = np.array([0.0, 1.0, 0.0, 0.0])
@@ -92,7 +93,7 @@ def vqf_to_project_quat(q_vqf):
 
 
 def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, *, gravity_ms2: float = STANDARD_GRAVITY_MS2,
-                    nav_frame: str = "ned", **vqf_params):
+                    nav_frame: str = "ned", params: VqfParams | None = None):
     """Orientation from vqf, in the project's convention.
 
     Parameters
@@ -117,9 +118,11 @@ def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, *, gravity_m
         ``"ned"``: the project's z-down frame (the conversion below);
         ``"enu"``: vqf's own z-up quaternions, unconverted (the Wagyromag
         rig's angle is read from those, as the lab's comparison always did).
-    **vqf_params
-        vqf parameters (``tauAcc``, ``restThGyr``, ...: see vqf's
-        ``VQFParams``), default vqf's own defaults.
+    params : VqfParams, optional
+        vqf's ``tauAcc`` is ``params.tau_acc_s``; its other parameters are
+        vqf's own defaults (``params.acc_mount_offset_deg`` is the rig
+        methods' offset of the angle, not vqf's: it is not used here).
+        Default None: every parameter vqf's own default (``VQFParams()``).
 
     Returns
     -------
@@ -131,7 +134,8 @@ def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, *, gravity_m
     ------
     ValueError
         Arrays of the wrong shape or length (fewer than 2 samples), a bad
-        ``fs_hz``, ``gravity_ms2`` or ``nav_frame`` (naming the argument).
+        ``fs_hz``, ``gravity_ms2`` or ``nav_frame``, ``params`` not a
+        :class:`~gaitwatch_lib.orientation.params.VqfParams` (naming the argument).
 
     Notes
     -----
@@ -154,12 +158,13 @@ def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, *, gravity_m
     g = _checks.positive("gravity_ms2", gravity_ms2)
     if nav_frame not in ("ned", "enu"):
         raise ValueError(f"nav_frame must be 'ned' or 'enu', got {nav_frame!r}")
+    vqf_params = {} if params is None else {"tauAcc": _checks.instance("params", params, VqfParams).tau_acc_s}
     import vqf  # the peer's C++ extension (0.1 s to load), loaded when first used
 
     f_ms2 = specific_force_from_gravity_positive(acc) * g
     gyr, f_ms2, m = _nan_to_vqf(gyr, f_ms2, m)
     if offline:
-        out = vqf.offlineVQF(gyr, f_ms2, m, 1.0 / fs, dict(vqf_params) or None)
+        out = vqf.offlineVQF(gyr, f_ms2, m, 1.0 / fs, vqf_params or None)
     else:
         filt = vqf.VQF(1.0 / fs, **vqf_params)
         out = filt.updateBatch(gyr, f_ms2, m)
@@ -167,10 +172,11 @@ def vqf_orientation(gyro_rps, acc_g, fs_hz, mag=None, offline=True, *, gravity_m
     return q if nav_frame == "enu" else vqf_to_project_quat(q)
 
 
-def vqf_batch(gyro_rps, acc_g, fs_hz, mag=None, **vqf_params):
+def vqf_batch(gyro_rps, acc_g, fs_hz, mag=None, *, params: VqfParams | None = None):
     """Causal vqf (its C++ ``VQF.updateBatch``), in the project's convention.
 
-    Same arguments and result as :func:`vqf_orientation` with
+    Same arguments (``params``: a :class:`~gaitwatch_lib.orientation.params.VqfParams`
+    or None, vqf's defaults) and result as :func:`vqf_orientation` with
     ``offline=False``: quaternions (n, 4) body -> navigation (z down), see
     :mod:`gaitwatch_lib.conventions`.
 
@@ -184,5 +190,5 @@ def vqf_batch(gyro_rps, acc_g, fs_hz, mag=None, **vqf_params):
     >>> print(round(float(quat_to_euler_zyx(q[-1])[2]), 1))
     30.0
     """
-    return vqf_orientation(gyro_rps, acc_g, fs_hz, mag=mag, offline=False, **vqf_params)
+    return vqf_orientation(gyro_rps, acc_g, fs_hz, mag=mag, offline=False, params=params)
 
