@@ -6,6 +6,7 @@ import pytest
 from gaitwatch_lib.orientation import leg_estimators, leg_pitch as lp
 from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, LEG_KF, METHODS, leg_pitch
 from gaitwatch_lib.orientation.methods import LEG, method as registered
+from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
 
 FS = 200.0
 
@@ -82,11 +83,15 @@ def test_frozen_parameters_are_read_from_the_data_file():
     assert (lp.LEG_SMOOTHER.kalman.bias_walk_dps_per_s, lp.LEG_SMOOTHER.norm_gain_deg_per_g,
             lp.LEG_SMOOTHER.rate_gain_deg_per_dps) == (0.623, 178.0, 0.470)
     assert lp.LEG_INERTIAL.tau_s == 5.1
+    # mekf: MekfParams' defaults but for the clipped readings' noise (1 g), as pitch_mekf had it in code
+    assert lp.LEG_MEKF == MekfParams(clipped_excess_g=1.0)
+    assert lp.LEGS_FILE_METHODS == ("kf", "gated-kf", "smoother", "inertial", "mekf")
+    assert set(lp.LEGS_PARAMS.params) == set(lp.LEGS_FILE_METHODS)
     for name, p in lp.FROZEN_PARAMS.items():
         assert isinstance(p, registered(name, LEG).params_class), name
 
 
-@pytest.mark.parametrize("method", ["kf", "gated-kf", "smoother", "inertial", "lab-kf"])
+@pytest.mark.parametrize("method", ["kf", "gated-kf", "smoother", "inertial", "lab-kf", "mekf"])
 def test_params_is_one_object_of_the_methods_class(method):
     w, a, _truth = _rotating(n=400)
     default = leg_pitch(method, w + 0.01 * np.sin(np.arange(400)), a, FS)

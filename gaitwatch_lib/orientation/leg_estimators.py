@@ -21,12 +21,12 @@ import scipy.signal
 
 from gaitwatch_lib import _checks
 from gaitwatch_lib.conventions import leg_pitch_from_acc_deg, segment_pitch_from_quat_deg, wrap_deg
-from gaitwatch_lib.orientation.params import GatedKalmanParams, InertialParams, SmootherParams
+from gaitwatch_lib.orientation.params import InertialParams, SmootherParams
 from gaitwatch_lib.orientation.peers import vqf_orientation
 from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
 from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
-from gaitwatch_lib.orientation.pitch.kalman import (KalmanParams, PitchEstimate, acc_norm_obs_noise_deg,
-    gated_kalman_pitch, kalman_pitch, smooth_pitch)
+from gaitwatch_lib.orientation.pitch.kalman import (GatedKalmanParams, KalmanParams, PitchEstimate,
+    acc_norm_obs_noise_deg, gated_kalman_pitch, kalman_pitch, smooth_pitch)
 from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams, lab_kalman_pitch
 from gaitwatch_lib.orientation.quaternion.mekf import MekfParams, mekf_orientation
 
@@ -169,9 +169,8 @@ def pitch_gated_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: Gated
     _checks.instance("params", params, GatedKalmanParams)
     w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
     z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
-    return gated_kalman_pitch(w, z, fs_hz, intensity_mask(a), params.calm, params.intense,
-                              initial_pitch_deg=_initial_pitch(a, fs_hz), initial_bias_dps=initial_bias_dps(w, fs_hz, a),
-                              obs_valid=_valid(a, saturated)).pitch_deg
+    return gated_kalman_pitch(w, z, fs_hz, intensity_mask(a), params, initial_pitch_deg=_initial_pitch(a, fs_hz),
+                              initial_bias_dps=initial_bias_dps(w, fs_hz, a), obs_valid=_valid(a, saturated)).pitch_deg
 
 
 def smoother_obs_noise_deg(gyro_y_dps, acc_xz_g, params: SmootherParams):
@@ -275,14 +274,19 @@ def _axes3(w, a, fs_hz):
     return gyr, acc
 
 
-def pitch_mekf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None):
-    """The project's quaternion MEKF (offline) on the leg unit's axes (missing axes zero)."""
+def pitch_mekf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: MekfParams):
+    """The project's quaternion MEKF (offline) on the leg unit's axes (missing axes zero), ``params`` its parameters.
+
+    The frozen leg parameters (``gaitwatch_lib/params/legs.toml``) are
+    :class:`~gaitwatch_lib.orientation.quaternion.mekf.MekfParams`' defaults
+    but for ``clipped_excess_g = 1.0``: the ``saturated`` (clipped) readings
+    enter the velocity with extra noise instead of being dropped. Without a
+    ``saturated`` mask that field changes nothing.
+    """
+    _checks.instance("params", params, MekfParams)
     w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
     gyr, acc = _axes3(w, a, fs_hz)
-    # clipped readings enter the velocity with extra noise instead of being dropped (chosen on the
-    # seed-1 training study: mean RMSE 1.39 -> 1.30 deg)
-    q = mekf_orientation(gyr, acc, fs_hz, offline=True, saturated=saturated,
-                         params=MekfParams(clipped_excess_g=1.0 if saturated is not None else None))
+    q = mekf_orientation(gyr, acc, fs_hz, offline=True, saturated=saturated, params=params)
     return segment_pitch_from_quat_deg(q)
 
 

@@ -32,11 +32,14 @@ method             what it is
 =================  =====================================================
 
 Frozen parameters (:data:`FROZEN_PARAMS`; :data:`LEG_KF`, :data:`LEG_GATED`,
-:data:`LEG_SMOOTHER`, :data:`LEG_INERTIAL`) are the library's defaults: the
-tuned ones are read at import from ``gaitwatch_lib/params/legs.toml``, which
-names the data they were chosen on (a simulated TRAINING study of seed 1,
-never the default study or any trial the reports score) and the command that
-chose them (``gaitwatch tune legs``); ``lab-kf`` takes the lab's own values
+:data:`LEG_SMOOTHER`, :data:`LEG_INERTIAL`, :data:`LEG_MEKF`) are the
+library's defaults: they are read at import from
+``gaitwatch_lib/params/legs.toml`` (:data:`LEGS_FILE_METHODS`), which names
+the data they were chosen on (a simulated TRAINING study of seed 1, never
+the default study or any trial the reports score) and the command that
+tuned them (``gaitwatch tune legs``; ``mekf``'s ``clipped_excess_g`` was
+chosen by comparison on the same study, the file's comment says so);
+``lab-kf`` takes the lab's own values
 (:data:`~gaitwatch_lib.orientation.pitch.lab.LAB_LEG_KF`). The gyro noise of
 the 2-state filters is held at 2 deg/s (only the ratios of the noises act).
 
@@ -57,13 +60,15 @@ from gaitwatch_lib.orientation.leg_estimators import (INERTIAL_ITERATIONS, LEG_F
     intensity_mask, pitch_acc, pitch_gated_kf, pitch_gyro, pitch_inertial, pitch_kf, pitch_lab_kf, pitch_mekf,
     pitch_smoother, pitch_vqf, smoother_obs_noise_deg)
 from gaitwatch_lib.orientation.methods import LEG, load_params, method as registered, names, tuned_methods
-from gaitwatch_lib.orientation.params import (PARAMS_DIR, GatedKalmanParams, InertialParams, SmootherParams)
-from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
+from gaitwatch_lib.orientation.params import PARAMS_DIR, InertialParams, SmootherParams
+from gaitwatch_lib.orientation.pitch.kalman import GatedKalmanParams, KalmanParams
 from gaitwatch_lib.orientation.pitch.lab import LAB_LEG_KF
+from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
 
 __all__ = [
-    "METHODS", "FROZEN_PARAMS", "LEGS_PARAMS_FILE", "LEG_KF", "LEG_GATED", "LEG_SMOOTHER", "LEG_INERTIAL",
-    "leg_pitch", "KalmanParams", "GatedKalmanParams", "SmootherParams", "InertialParams",
+    "METHODS", "FROZEN_PARAMS", "LEGS_PARAMS_FILE", "LEGS_FILE_METHODS", "LEG_KF", "LEG_GATED", "LEG_SMOOTHER",
+    "LEG_INERTIAL", "LEG_MEKF", "leg_pitch", "KalmanParams", "GatedKalmanParams", "SmootherParams", "InertialParams",
+    "MekfParams",
     "pitch_acc", "pitch_gyro", "pitch_lab_kf", "pitch_kf", "pitch_gated_kf", "pitch_smoother", "pitch_inertial",
     "pitch_mekf", "pitch_vqf", "initial_bias_dps", "intensity_mask", "smoother_obs_noise_deg",
     "LEG_FSD_THRESHOLD_DB", "INERTIAL_ITERATIONS",
@@ -73,8 +78,14 @@ __all__ = [
 METHODS = names(LEG)
 #: The file of the tuned leg parameters.
 LEGS_PARAMS_FILE = PARAMS_DIR / "legs.toml"
+#: The methods whose frozen parameters ``legs.toml`` holds: the tuned ones, then the others with
+#: parameters but ``lab-kf`` (the lab's own values): ``mekf``, chosen on the same training study
+#: but not by the search.
+LEGS_FILE_METHODS = tuned_methods(LEG) + tuple(
+    n for n in METHODS if registered(n, LEG).params_class is not None and not registered(n, LEG).tuned
+    and n != "lab-kf")
 #: ``legs.toml`` as read (its ``source`` names the training data, the command and the date).
-LEGS_PARAMS = load_params(LEGS_PARAMS_FILE, LEG, tuned_methods(LEG))
+LEGS_PARAMS = load_params(LEGS_PARAMS_FILE, LEG, LEGS_FILE_METHODS)
 #: Method -> its frozen parameter object (methods without parameters are absent).
 FROZEN_PARAMS = MappingProxyType({name: ({"lab-kf": LAB_LEG_KF} | LEGS_PARAMS.params)[name]
                                   for name in METHODS if registered(name, LEG).params_class is not None})
@@ -82,6 +93,7 @@ LEG_KF: KalmanParams = FROZEN_PARAMS["kf"]
 LEG_GATED: GatedKalmanParams = FROZEN_PARAMS["gated-kf"]
 LEG_SMOOTHER: SmootherParams = FROZEN_PARAMS["smoother"]
 LEG_INERTIAL: InertialParams = FROZEN_PARAMS["inertial"]
+LEG_MEKF: MekfParams = FROZEN_PARAMS["mekf"]
 
 
 def leg_pitch(method: str, gyro_y_dps, acc_xz_g, fs_hz, saturated=None, params=None):

@@ -16,7 +16,7 @@ of three families by what it needs:
   quaternion filters of :mod:`gaitwatch_lib.orientation.quaternion`, then vqf.
 
 A method with parameters takes ONE parameter object of its ``params_class``
-(:mod:`gaitwatch_lib.orientation.params`). What the tuning
+(:mod:`gaitwatch_lib.orientation.params` says where each class is defined). What the tuning
 (:mod:`gaitwatch_lib.tuning`) may change is stated here too: ``tuned`` (the
 fields searched, in the search's coordinate order), ``linear`` (those searched
 linearly rather than in log space: they may be negative) and ``bounds``
@@ -42,11 +42,12 @@ from typing import Callable, Mapping
 from gaitwatch_lib import _checks
 from gaitwatch_lib.orientation import leg_estimators as leg
 from gaitwatch_lib.orientation import rig_pitch as rig
-from gaitwatch_lib.orientation.params import (GatedKalmanParams, InertialParams, LabGatedKalmanParams,
-    LeverSmootherParams, SmootherParams, VqfParams, field_names, read_params_file)
+from gaitwatch_lib.orientation.params import (InertialParams, LeverSmootherParams, SmootherParams, VqfParams,
+    field_names, read_params_file)
 from gaitwatch_lib.orientation.peers import vqf_orientation
-from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
-from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams
+from gaitwatch_lib.orientation.pitch.kalman import GatedKalmanParams, KalmanParams
+from gaitwatch_lib.orientation.pitch.lab import LabGatedKalmanParams, LabKalmanParams
+from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
 from gaitwatch_lib.orientation.quaternion.registry import QUATERNION_FILTERS
 
 #: The three families of inputs.
@@ -153,7 +154,7 @@ _LEG_METHODS = (
     Method("inertial", LEG, leg.pitch_inertial, InertialParams, ("tau_s",), bounds=_bounds("tau_s"),
            family="integration",
            summary="offline: gyro integration corrected by the accelerometer low-passed in the navigation frame"),
-    Method("mekf", LEG, leg.pitch_mekf, family="quaternion",
+    Method("mekf", LEG, leg.pitch_mekf, MekfParams, family="quaternion",
            summary="the project's quaternion MEKF (offline) on the unit's axes, the missing ones zero"),
     Method("vqf", LEG, leg.pitch_vqf, family="vqf", summary="vqf offline (peer), same inputs"),
 )

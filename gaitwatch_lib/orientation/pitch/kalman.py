@@ -7,24 +7,25 @@ rates follow :mod:`gaitwatch_lib.conventions` (degrees, deg/s, pitch about
 the body Y axis, right-hand rule): the rate must be the derivative of the
 observed angle (for a leg segment, gyro Y and ``atan2(-a_x, a_z)``).
 
-Noise parameters are physical (:class:`KalmanParams`): the standard
-deviation of the rate noise, of the bias change and of the accelerometer
-angle.
+Noise parameters are physical (:class:`KalmanParams`; the gated filter's
+:class:`GatedKalmanParams`): the standard deviation of the rate noise, of
+the bias change and of the accelerometer angle.
 
 Functions
 ---------
 - :func:`kalman_pitch`: forward filter (fast: numba kernels, below);
-- :func:`gated_kalman_pitch`: parameters switched by an intensity mask;
+- :func:`gated_kalman_pitch`: the accelerometer noise switched by an intensity mask;
 - :func:`smooth_pitch`: Rauch-Tung-Striebel smoother (offline), with an
   optional per-sample observation noise (:func:`acc_norm_obs_noise_deg`).
 
-Elsewhere in this package: the same forward filter as a readable loop
-(:func:`gaitwatch_lib.orientation.pitch.kalman_reference.kalman_pitch_reference`),
+Elsewhere in this package: the same forward filter and smoother as readable
+loops (:func:`gaitwatch_lib.orientation.pitch.kalman_reference.kalman_pitch_reference`,
+:func:`~gaitwatch_lib.orientation.pitch.kalman_reference.smooth_pitch_reference`),
 the lab's ``(alpha, beta)`` filters (:mod:`gaitwatch_lib.orientation.pitch.lab`)
 and the acceleration of a sensor on a rotating arm
 (:mod:`gaitwatch_lib.orientation.pitch.lever_arm`). Those modules share this
-module's input set-up (``_signals``, ``_initial_state``, ``_setup``) and
-kernel driver (``_run``).
+module's input set-up (``_signals``, ``_initial_state``, ``_setup``,
+``_obs_variance``) and kernel driver (``_run``).
 
 Handling of missing data (all filters)
 --------------------------------------
@@ -40,6 +41,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -70,6 +72,11 @@ class KalmanParams:
     ------
     ValueError
         If a value is not a finite positive number (naming the parameter).
+
+    Notes
+    -----
+    Every value is stored as a float (an int or a NumPy scalar is converted
+    when the object is made).
     """
 
     gyro_noise_dps: float = 1.0
@@ -78,12 +85,62 @@ class KalmanParams:
 
     def __post_init__(self):
         for f in fields(self):
-            _checks.positive(f"KalmanParams.{f.name}", getattr(self, f.name))
+            object.__setattr__(self, f.name, _checks.positive(f"KalmanParams.{f.name}", getattr(self, f.name)))
 
     def q_diag(self, fs_hz: float) -> tuple[float, float]:
         """Process noise ``(Q[0, 0] in deg^2, Q[1, 1] in (deg/s)^2)`` at ``fs_hz``."""
         dt = 1.0 / fs_hz
         return (self.gyro_noise_dps * dt) ** 2, (self.bias_walk_dps_per_s * dt) ** 2
+
+
+@dataclass(frozen=True)
+class GatedKalmanParams:
+    """The gated 2-state filter: one process noise, two accelerometer noises switched by intensity.
+
+    The parameters of :func:`gated_kalman_pitch` (docs/lab-orientation.md,
+    "The gated Kalman filter"), each a float > 0.
+
+    Attributes
+    ----------
+    gyro_noise_dps : float
+        Rate noise per sample (deg/s), both sets (see :class:`KalmanParams`).
+    bias_walk_dps_per_s : float
+        Bias walk (deg/s per s), both sets.
+    calm_acc_noise_deg : float
+        Accelerometer angle SD (deg) where the motion is calm.
+    intense_acc_noise_deg : float
+        Accelerometer angle SD (deg) where the intensity detector fires.
+
+    Raises
+    ------
+    ValueError
+        If a value is not a finite positive number (naming the class and field).
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.orientation.pitch.kalman import GatedKalmanParams
+    >>> print(GatedKalmanParams(2, 1.0, 28.0, 25.8).intense)
+    KalmanParams(gyro_noise_dps=2.0, bias_walk_dps_per_s=1.0, acc_noise_deg=25.8)
+    """
+
+    gyro_noise_dps: float
+    bias_walk_dps_per_s: float
+    calm_acc_noise_deg: float
+    intense_acc_noise_deg: float
+
+    def __post_init__(self):
+        for f in fields(self):
+            object.__setattr__(self, f.name, _checks.positive(f"GatedKalmanParams.{f.name}", getattr(self, f.name)))
+
+    @property
+    def calm(self) -> KalmanParams:
+        """The :class:`KalmanParams` of calm samples."""
+        return KalmanParams(self.gyro_noise_dps, self.bias_walk_dps_per_s, self.calm_acc_noise_deg)
+
+    @property
+    def intense(self) -> KalmanParams:
+        """The :class:`KalmanParams` of intense samples."""
+        return KalmanParams(self.gyro_noise_dps, self.bias_walk_dps_per_s, self.intense_acc_noise_deg)
 
 
 @dataclass(frozen=True)
@@ -170,6 +227,23 @@ _NO_FLOAT = np.zeros(0, dtype=np.float64)
 STEADY_RTOL = 1e-13
 
 
+class KalmanCoefficients(NamedTuple):
+    """What the kernels :func:`_kf_forward` and :func:`_rts_backward` need besides the signals.
+
+    Two parameter sets (index 0, and 1 where the gating mask is True; the
+    same twice without a mask), the sampling interval and the initial state.
+    """
+
+    q_angle: np.ndarray  #: Q[0, 0] of sets 0 and 1 (deg^2 per sample), shape (2,)
+    q_bias: np.ndarray  #: Q[1, 1] of sets 0 and 1 ((deg/s)^2 per sample), shape (2,)
+    r: np.ndarray  #: R of sets 0 and 1 (deg^2), shape (2,); a per-sample R replaces it
+    dt: float  #: sampling interval (s)
+    x0: float  #: initial angle (deg)
+    b0: float  #: initial bias (deg/s)
+    p00: float  #: initial angle variance P[0, 0] (deg^2)
+    p11: float  #: initial bias variance P[1, 1] ((deg/s)^2)
+
+
 @numba.njit(cache=True)
 def _first_valid(z, valid):
     nv = valid.shape[0]
@@ -204,13 +278,13 @@ def _close(a, b):
 
 
 @numba.njit(cache=True, fastmath={"contract"})
-def _kf_forward(w, z, valid, sel, qa2, qb2, r2, rvec, dt, x0, b0, p00, p11,
-                pitch, bias, gain, innov, var, store, ppost, held_at):
+def _kf_forward(w, z, valid, sel, rvec, c, pitch, bias, gain, innov, var, store, ppost, held_at):
     """Forward 2-state filter (eq. 4.31-4.36).
 
     ``valid`` (bool), ``sel`` (bool: parameter set 1 instead of 0) and
-    ``rvec`` (per-sample R) have length n or 0 (absent). ``qa2``, ``qb2``,
-    ``r2`` hold the two parameter sets. With ``store`` the smoother's
+    ``rvec`` (per-sample R) have length n or 0 (absent). ``c`` is a
+    :class:`KalmanCoefficients` (the two parameter sets, the step, the
+    initial state). With ``store`` the smoother's
     posterior covariances are kept: ``P_k[0, 0]`` is ``var[k]``, and
     ``(P_k[0, 1], P_k[1, 1])`` is the next row of ``ppost`` (n, 2) at each
     sample where the covariance is computed (``held_at[k]`` False), the
@@ -221,13 +295,19 @@ def _kf_forward(w, z, valid, sel, qa2, qb2, r2, rvec, dt, x0, b0, p00, p11,
     previous one within STEADY_RTOL with unchanged parameters, covariance
     and gain are held until that changes.
     """
+    qa2 = c.q_angle
+    qb2 = c.q_bias
+    r2 = c.r
+    dt = c.dt
+    p00 = c.p00
+    p11 = c.p11
     n = w.shape[0]
     has_valid = valid.shape[0] > 0
     has_sel = sel.shape[0] > 0
     has_r = rvec.shape[0] > 0
     dt2 = dt * dt
-    th = x0
-    b = b0
+    th = c.x0
+    b = c.b0
     p01 = 0.0
     a00 = p00
     a01 = 0.0
@@ -322,10 +402,12 @@ def _kf_forward(w, z, valid, sel, qa2, qb2, r2, rvec, dt, x0, b0, p00, p11,
 
 
 @numba.njit(cache=True, fastmath={"contract"})
-def _rts_backward(w, sel, qa2, qb2, dt, pitch, bias, var, ppost, held_at, rows):
+def _rts_backward(w, sel, c, pitch, bias, var, ppost, held_at, rows):
     """Rauch-Tung-Striebel pass, in place on ``pitch``, ``bias``, ``var``.
 
-    The priors of the forward pass are recomputed from its posteriors (the
+    ``c`` is the :class:`KalmanCoefficients` of the forward pass (its
+    ``q_angle``, ``q_bias`` and ``dt`` are used). The priors of the forward
+    pass are recomputed from its posteriors (the
     state from ``w``, the covariance from ``var``, ``ppost`` and Q, with
     ``held_at`` and ``rows`` as returned by :func:`_kf_forward`), so only the
     posterior covariances are stored. The smoother gain C is recomputed only
@@ -334,6 +416,9 @@ def _rts_backward(w, sel, qa2, qb2, dt, pitch, bias, var, ppost, held_at, rows):
     with diagonal Q: fewer operations than the textbook product, same value
     to rounding). The smoothed state of sample k+1 is carried in registers.
     """
+    qa2 = c.q_angle
+    qb2 = c.q_bias
+    dt = c.dt
     n = pitch.shape[0]
     has_sel = sel.shape[0] > 0
     row = rows - 1
@@ -415,11 +500,10 @@ def _run(w, z, valid, fs, x0, b0, p00, p11, sets, sel=None, rvec=None, smooth=Fa
     r2 = np.array([sets[0][2], sets[1][2]], dtype=np.float64)
     sel = _NO_BOOL if sel is None else sel
     rvec = _NO_FLOAT if rvec is None else rvec
-    dt = 1.0 / fs
-    rows = _kf_forward(w, z, valid, sel, qa2, qb2, r2, rvec, dt, x0, b0, p00, p11,
-                       pitch, bias, gain, innov, var, smooth, ppost, held_at)
+    c = KalmanCoefficients(qa2, qb2, r2, 1.0 / fs, x0, b0, p00, p11)
+    rows = _kf_forward(w, z, valid, sel, rvec, c, pitch, bias, gain, innov, var, smooth, ppost, held_at)
     if smooth:
-        _rts_backward(w, sel, qa2, qb2, dt, pitch, bias, var, ppost, held_at, rows)
+        _rts_backward(w, sel, c, pitch, bias, var, ppost, held_at, rows)
     return PitchEstimate(pitch, bias, gain, innov, var)
 
 
@@ -511,15 +595,15 @@ def kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanPa
     return _run(w, z, valid, fs, x0, b0, sd0 ** 2, sb0 ** 2, [(qa, qb, params.acc_noise_deg ** 2)])
 
 
-#: Calm and intense parameter sets for :func:`gated_kalman_pitch` (physical
-#: counterparts of the lab's gating: trust the accelerometer less when intense).
-DEFAULT_CALM = KalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.1, acc_noise_deg=2.0)
-DEFAULT_INTENSE = KalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.01, acc_noise_deg=20.0)
+#: Default parameters of :func:`gated_kalman_pitch` (physical counterparts of
+#: the lab's gating: trust the accelerometer less when intense); its calm set
+#: is ``KalmanParams()``.
+DEFAULT_GATED = GatedKalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.1, calm_acc_noise_deg=2.0,
+                                  intense_acc_noise_deg=20.0)
 
 
-def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanParams = DEFAULT_CALM,
-                       intense_params: KalmanParams = DEFAULT_INTENSE, *, initial_pitch_deg=None,
-                       initial_bias_dps=0.0, initial_bias_sd_dps=1.0, obs_valid=None,
+def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, params: GatedKalmanParams = DEFAULT_GATED, *,
+                       initial_pitch_deg=None, initial_bias_dps=0.0, initial_bias_sd_dps=1.0, obs_valid=None,
                        smooth=False) -> PitchEstimate:
     """Gated Kalman filter: parameters switched by a motion-intensity mask (docs/lab-orientation.md, "The gated Kalman filter").
 
@@ -529,12 +613,11 @@ def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanPara
         As in :func:`kalman_pitch`.
     intense : array_like of bool, shape (n,)
         True where motion is intense (e.g. :func:`gaitwatch_lib.orientation.pitch.intensity.fsd_intensity`).
-    calm : KalmanParams, default :data:`DEFAULT_CALM`
-        Parameters where ``intense`` is False.
-    intense_params : KalmanParams, default :data:`DEFAULT_INTENSE`
-        Parameters where ``intense`` is True.
+    params : GatedKalmanParams, default :data:`DEFAULT_GATED`
+        ``params.calm`` where ``intense`` is False, ``params.intense`` where
+        it is True.
     initial_pitch_deg, initial_bias_dps, initial_bias_sd_dps, obs_valid
-        As in :func:`kalman_pitch` (initial angle SD: ``calm.acc_noise_deg``).
+        As in :func:`kalman_pitch` (initial angle SD: ``params.calm_acc_noise_deg``).
     smooth : bool, default False
         Run the Rauch-Tung-Striebel smoother over the gated filter (offline).
 
@@ -542,10 +625,17 @@ def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanPara
     -------
     PitchEstimate
 
+    Raises
+    ------
+    ValueError
+        As :func:`kalman_pitch`; ``params`` not a :class:`GatedKalmanParams`,
+        ``intense`` not a boolean array of the signals' shape.
+
     Notes
     -----
     At sample k, :math:`Q_k` and :math:`R_k` of :func:`kalman_pitch` are those
-    of ``intense_params`` if ``intense[k]`` else those of ``calm``.
+    of ``params.intense`` if ``intense[k]`` else those of ``params.calm``
+    (the same Q, the accelerometer noise switched).
 
     Examples
     --------
@@ -558,8 +648,8 @@ def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: KalmanPara
     True
     """
     fs = _checks.sampling_rate("fs_hz", fs_hz)
-    calm = _checks.instance("calm", calm, KalmanParams)
-    hot = _checks.instance("intense_params", intense_params, KalmanParams)
+    params = _checks.instance("params", params, GatedKalmanParams)
+    calm, hot = params.calm, params.intense
     w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)
     m = _checks.bool_mask("intense", intense, w.shape)
     x0, b0 = _initial_state(z, valid, initial_pitch_deg, initial_bias_dps)
@@ -600,6 +690,11 @@ def smooth_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanPa
         x_k^s = x_k + C_k (x_{k+1}^s - x_{k+1}^-),\\quad
         P_k^s = P_k + C_k (P_{k+1}^s - P_{k+1}^-) C_k^T
 
+    (Rauch, Tung and Striebel 1965, "Maximum likelihood estimates of linear
+    dynamic systems", AIAA Journal 3(8)), with :math:`P_{k+1}^-` and
+    :math:`x_{k+1}^-` the prior of sample k+1 (eq. 4.31, 4.36).
+    :func:`~gaitwatch_lib.orientation.pitch.kalman_reference.smooth_pitch_reference`
+    is the same smoother as a readable loop.
     Memory: besides the outputs (6 floats per sample), a flag per sample and
     the forward covariance's ``P[0, 1], P[1, 1]`` (2 floats) where it is not
     in steady state are kept for the backward pass (``P[0, 0]`` is the
@@ -623,18 +718,23 @@ def smooth_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: KalmanParams = KalmanPa
         gyro_dps, acc_pitch_deg, fs_hz, params, obs_valid, initial_pitch_deg, initial_bias_dps,
         initial_pitch_sd_deg, initial_bias_sd_dps)
     qa, qb = params.q_diag(fs)
-    r = None
-    if obs_noise_deg is not None:
-        sd = np.asarray(obs_noise_deg, dtype=np.float64)
-        if sd.shape != w.shape:
-            raise ValueError(f"obs_noise_deg must have shape {w.shape} like gyro_dps, got {sd.shape}")
-        bad = np.flatnonzero(np.isfinite(sd) & (sd <= 0))
-        if bad.size:
-            raise ValueError(f"obs_noise_deg must be positive where finite, got {float(sd[bad[0]])!r} "
-                             f"at index {bad[0]}")
-        r = np.ascontiguousarray(sd * sd)
+    r = _obs_variance(obs_noise_deg, w.shape)
     return _run(w, z, valid, fs, x0, b0, sd0 ** 2, sb0 ** 2, [(qa, qb, params.acc_noise_deg ** 2)],
                 rvec=r, smooth=True)
+
+
+def _obs_variance(obs_noise_deg, shape):
+    """Checked per-sample observation variance ``obs_noise_deg ** 2`` (deg^2), or None if not given."""
+    if obs_noise_deg is None:
+        return None
+    sd = np.asarray(obs_noise_deg, dtype=np.float64)
+    if sd.shape != shape:
+        raise ValueError(f"obs_noise_deg must have shape {shape} like gyro_dps, got {sd.shape}")
+    bad = np.flatnonzero(np.isfinite(sd) & (sd <= 0))
+    if bad.size:
+        raise ValueError(f"obs_noise_deg must be positive where finite, got {float(sd[bad[0]])!r} "
+                         f"at index {bad[0]}")
+    return np.ascontiguousarray(sd * sd)
 
 
 # ---------------------------------------------------------------------------

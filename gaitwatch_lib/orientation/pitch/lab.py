@@ -4,8 +4,9 @@ What the lab's MATLAB code did: the filter of manual section 4.1.3.2
 (state eq. 4.19, prediction eq. 4.36 and 4.31, update eq. 4.32-4.34), with
 the noise not given in physical units but scaled from the recording's own
 variances by two numbers, ``alpha`` and ``beta`` (:class:`LabKalmanParams`),
-and a gated variant that switches between two such pairs with a
-motion-intensity mask (:mod:`gaitwatch_lib.orientation.pitch.intensity`).
+and a gated variant that switches between two such pairs
+(:class:`LabGatedKalmanParams`) with a motion-intensity mask
+(:mod:`gaitwatch_lib.orientation.pitch.intensity`).
 The project's filters with physical noise parameters are in
 :mod:`gaitwatch_lib.orientation.pitch.kalman`; these run through the same
 numba kernels, so the two families differ only in how Q and R are chosen.
@@ -14,7 +15,7 @@ Angles and rates follow :mod:`gaitwatch_lib.conventions`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from gaitwatch_lib import _checks
 from gaitwatch_lib.orientation.pitch.kalman import PitchEstimate, _initial_state, _nanvar, _run, _signals
@@ -46,7 +47,8 @@ class LabKalmanParams:
 
     Notes
     -----
-    Both are stored as floats. Only ``beta / alpha`` and the data's variances
+    Both are stored as floats (an int or a NumPy scalar is converted when
+    the object is made). Only ``beta / alpha`` and the data's variances
     shape the filter once it has converged (the initial covariance is the
     identity, which ``alpha`` and ``beta`` do not scale). In physical terms
     (:class:`~gaitwatch_lib.orientation.pitch.kalman.KalmanParams`, with
@@ -69,12 +71,61 @@ class LabKalmanParams:
     beta: float
 
     def __post_init__(self):
-        for name in ("alpha", "beta"):
-            object.__setattr__(self, name, _checks.positive(f"LabKalmanParams.{name}", getattr(self, name)))
+        for f in fields(self):
+            object.__setattr__(self, f.name, _checks.positive(f"LabKalmanParams.{f.name}", getattr(self, f.name)))
 
     def noise(self, var_gyro: float, var_acc: float) -> tuple[float, float, float]:
         """``(Q[0, 0], Q[1, 1], R)`` from the variances of the rate ((deg/s)^2) and of the angle (deg^2)."""
         return self.beta * var_gyro, self.beta * var_acc, self.alpha * var_acc
+
+
+@dataclass(frozen=True)
+class LabGatedKalmanParams:
+    """The lab's gated filter: two ``(alpha, beta)`` pairs, calm and intense (docs/lab-orientation.md, "The gated Kalman filter").
+
+    The parameters of :func:`lab_gated_kalman_pitch`.
+
+    Attributes
+    ----------
+    alpha_calm, beta_calm : float
+        The calm samples' pair (each > 0), see :class:`LabKalmanParams`.
+    alpha_intense, beta_intense : float
+        The intense samples' pair (each > 0).
+
+    Raises
+    ------
+    ValueError
+        If a value is not a finite positive number (naming the class and field).
+
+    Notes
+    -----
+    Every value is stored as a float.
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.orientation.pitch.lab import LabGatedKalmanParams
+    >>> print(LabGatedKalmanParams(100, 0.001, 10000.0, 1e-5).calm)
+    LabKalmanParams(alpha=100.0, beta=0.001)
+    """
+
+    alpha_calm: float
+    beta_calm: float
+    alpha_intense: float
+    beta_intense: float
+
+    def __post_init__(self):
+        for f in fields(self):
+            object.__setattr__(self, f.name, _checks.positive(f"LabGatedKalmanParams.{f.name}", getattr(self, f.name)))
+
+    @property
+    def calm(self) -> LabKalmanParams:
+        """The calm samples' :class:`LabKalmanParams`."""
+        return LabKalmanParams(self.alpha_calm, self.beta_calm)
+
+    @property
+    def intense(self) -> LabKalmanParams:
+        """The intense samples' :class:`LabKalmanParams`."""
+        return LabKalmanParams(self.alpha_intense, self.beta_intense)
 
 
 #: The lab's fixed leg parameters (docs/lab-orientation.md, "The lab's parameter values").
@@ -82,6 +133,9 @@ LAB_LEG_KF = LabKalmanParams(alpha=1000.0, beta=0.001)
 #: The lab's default gating sets, calm and intense (docs/lab-orientation.md, "The lab's parameter values").
 LAB_GATED_CALM = LabKalmanParams(alpha=100.0, beta=0.001)
 LAB_GATED_INTENSE = LabKalmanParams(alpha=10000.0, beta=1e-5)
+#: The same two sets as the one parameter object of :func:`lab_gated_kalman_pitch` (its default).
+LAB_GATED = LabGatedKalmanParams(LAB_GATED_CALM.alpha, LAB_GATED_CALM.beta, LAB_GATED_INTENSE.alpha,
+                                 LAB_GATED_INTENSE.beta)
 
 
 def _lab_variances(w, z):
@@ -147,8 +201,7 @@ def lab_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, params: LabKalmanParams, *,
     return _run(w, z, valid, fs, x0, b0, 1.0, 1.0, [qr])
 
 
-def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: LabKalmanParams = LAB_GATED_CALM,
-                           intense_params: LabKalmanParams = LAB_GATED_INTENSE, *,
+def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, params: LabGatedKalmanParams = LAB_GATED, *,
                            obs_valid=None) -> PitchEstimate:
     """The lab's gated Kalman filter: :func:`lab_kalman_pitch` with ``(alpha, beta)`` switched by a mask.
 
@@ -159,12 +212,10 @@ def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: LabKal
     intense : array_like of bool, shape (n,)
         True where motion is intense (e.g. the mask of
         :func:`gaitwatch_lib.orientation.pitch.intensity.fsd_intensity`).
-    calm : LabKalmanParams, default :data:`LAB_GATED_CALM`
-        ``alpha`` and ``beta`` where ``intense`` is False; default the lab's
-        (100, 0.001).
-    intense_params : LabKalmanParams, default :data:`LAB_GATED_INTENSE`
-        ``alpha`` and ``beta`` where ``intense`` is True; default the lab's
-        (10000, 1e-5).
+    params : LabGatedKalmanParams, default :data:`LAB_GATED`
+        ``params.calm`` (``alpha``, ``beta``) where ``intense`` is False,
+        ``params.intense`` where it is True; default the lab's (100, 0.001)
+        and (10000, 1e-5).
     obs_valid : array_like of bool, shape (n,), optional
         As in :func:`lab_kalman_pitch`.
 
@@ -172,11 +223,18 @@ def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: LabKal
     -------
     PitchEstimate
 
+    Raises
+    ------
+    ValueError
+        As :func:`lab_kalman_pitch`; ``params`` not a
+        :class:`LabGatedKalmanParams`, ``intense`` not a boolean array of
+        the signals' shape.
+
     Notes
     -----
     At sample k, Q and R are those of :func:`lab_kalman_pitch` with
-    ``intense_params`` if ``intense[k]`` else with ``calm``; both sets scale
-    the variances of the whole recording.
+    ``params.intense`` if ``intense[k]`` else with ``params.calm``; both
+    sets scale the variances of the whole recording.
 
     Examples
     --------
@@ -189,8 +247,8 @@ def lab_gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, calm: LabKal
     True
     """
     fs = _checks.sampling_rate("fs_hz", fs_hz)
-    calm = _checks.instance("calm", calm, LabKalmanParams)
-    hot = _checks.instance("intense_params", intense_params, LabKalmanParams)
+    params = _checks.instance("params", params, LabGatedKalmanParams)
+    calm, hot = params.calm, params.intense
     w, z, valid = _signals(gyro_dps, acc_pitch_deg, obs_valid)
     m = _checks.bool_mask("intense", intense, w.shape)
     v = _lab_variances(w, z)
