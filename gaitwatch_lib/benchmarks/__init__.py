@@ -20,12 +20,13 @@ the registry (:mod:`gaitwatch_lib.orientation.methods`), every RMSE is
 
 from __future__ import annotations
 
-import json
 import sys
+
+from gaitwatch_lib.strict_json import dumps_strict
 
 
 def emit(record: dict, out=None) -> None:
-    """Print one benchmark record as a JSON line (floats rounded to 6 significant digits)."""
+    """Print one benchmark record as a strict JSON line (floats rounded to 6 significant digits, NaN as null)."""
     rec = {k: (float(f"{v:.6g}") if isinstance(v, float) else v) for k, v in record.items()}
-    print(json.dumps(rec), file=out or sys.stdout, flush=True)
+    print(dumps_strict(rec), file=out or sys.stdout, flush=True)
 

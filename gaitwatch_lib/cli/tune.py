@@ -32,7 +32,6 @@ library's gaitwatch_lib/params/wagyromag.toml).
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from pathlib import Path
@@ -41,6 +40,7 @@ import numpy as np
 
 from gaitwatch_lib.benchmarks.wagyromag import trial_score as wagyromag_score
 from gaitwatch_lib.cli._help import plain
+from gaitwatch_lib.strict_json import dumps_strict
 from gaitwatch_lib.datasets.wagyromag import load_wagyromag_trials
 from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, LEGS_PARAMS_FILE
 from gaitwatch_lib.orientation.params import flatten, write_params_file
@@ -110,7 +110,7 @@ def _legs(args, methods: list[str], argv: list[str]) -> int:
         before = float(np.mean([trial_score(v, method, FROZEN_PARAMS[method]) for v in vals]))
         params, res = tune(method, vals, max_evaluations=args.max_evaluations)
         tuned[method], scores[method] = params, float(res.mean)
-        print(json.dumps({"method": method, "training_seed": args.seed, "trials": len(vals),
+        print(dumps_strict({"method": method, "training_seed": args.seed, "trials": len(vals),
                           "rmse_frozen_deg": round(before, 3), "rmse_tuned_deg": round(float(res.mean), 3),
                           "params": {k: float(f"{v:.4g}") for k, v in flatten(params).items()}}), flush=True)
     if args.write is not None:
@@ -129,7 +129,7 @@ def _wagyromag(args, methods: list[str], argv: list[str]) -> int:
     train_names = [t.name for t in train]
     tuned = []
     for name, params, res in rig.tune_all(train, wagyromag_score, methods):
-        print(json.dumps({"method": name, "params": res.params, "mean_rmse_deg": res.mean,
+        print(dumps_strict({"method": name, "params": res.params, "mean_rmse_deg": res.mean,
                           "per_trial_rmse_deg": dict(zip(train_names, res.per_trial)),
                           "train_trials": names, "n_evaluations": res.n_evaluations,
                           "converged": res.converged}), flush=True)
