@@ -2,14 +2,18 @@
 
 Every estimator of the method registry (:mod:`gaitwatch_lib.orientation.methods`)
 takes its parameters as ONE frozen dataclass, checked when it is made (a bad
-value raises ``ValueError`` naming the class and field); units are in the
-field names. The classes of the 2-state filters are
+value raises ``ValueError`` naming the class and field) and holding the
+checked values (numbers as floats); units are in the field names. The
+classes of the 2-state filters live beside the filters that take them:
 :class:`~gaitwatch_lib.orientation.pitch.kalman.KalmanParams` (manual section
-4.1.3.2) and :class:`~gaitwatch_lib.orientation.pitch.lab.LabKalmanParams`
-(the lab's ``alpha, beta``); this module adds those of the methods built on
-them: :class:`GatedKalmanParams`, :class:`SmootherParams`,
-:class:`InertialParams`, :class:`VqfParams`, :class:`LeverSmootherParams` and
-:class:`LabGatedKalmanParams`.
+4.1.3.2) and :class:`~gaitwatch_lib.orientation.pitch.kalman.GatedKalmanParams`
+in :mod:`~gaitwatch_lib.orientation.pitch.kalman`,
+:class:`~gaitwatch_lib.orientation.pitch.lab.LabKalmanParams` (the lab's
+``alpha, beta``) and :class:`~gaitwatch_lib.orientation.pitch.lab.LabGatedKalmanParams`
+in :mod:`~gaitwatch_lib.orientation.pitch.lab`, the quaternion filters' in
+their modules (e.g. :class:`~gaitwatch_lib.orientation.quaternion.mekf.MekfParams`);
+this module adds those of the methods built on them: :class:`SmootherParams`,
+:class:`InertialParams`, :class:`VqfParams` and :class:`LeverSmootherParams`.
 
 Flat view
 ---------
@@ -46,7 +50,6 @@ for bit.
 from __future__ import annotations
 
 import functools
-import json
 import math
 import tomllib
 import typing
@@ -57,60 +60,14 @@ from typing import Mapping
 from gaitwatch_lib import _checks
 from gaitwatch_lib.atomic import write_text_atomic
 from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.io.toml_out import toml_string
 from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
-from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams
 from gaitwatch_lib.paths import PACKAGE_DIR
 
 #: Folder of the files of tuned parameters (installed with the package).
 PARAMS_DIR = PACKAGE_DIR / "params"
 #: Keys every ``[source]`` table must have.
 SOURCE_KEYS = ("study", "training_data", "command", "date")
-
-
-def _finite(name, value):
-    _checks.finite(name, value)
-
-
-@dataclass(frozen=True)
-class GatedKalmanParams:
-    """The gated 2-state filter: one process noise, two accelerometer noises switched by intensity.
-
-    Attributes
-    ----------
-    gyro_noise_dps : float
-        Rate noise per sample (deg/s), > 0, both sets (see :class:`KalmanParams`).
-    bias_walk_dps_per_s : float
-        Bias walk (deg/s per s), > 0, both sets.
-    calm_acc_noise_deg : float
-        Accelerometer angle SD (deg), > 0, where the motion is calm.
-    intense_acc_noise_deg : float
-        Accelerometer angle SD (deg), > 0, where the intensity detector fires.
-
-    Examples
-    --------
-    >>> from gaitwatch_lib.orientation.params import GatedKalmanParams
-    >>> print(GatedKalmanParams(2.0, 1.0, 28.0, 25.8).intense.acc_noise_deg)
-    25.8
-    """
-
-    gyro_noise_dps: float
-    bias_walk_dps_per_s: float
-    calm_acc_noise_deg: float
-    intense_acc_noise_deg: float
-
-    def __post_init__(self):
-        for f in fields(self):
-            _checks.positive(f"GatedKalmanParams.{f.name}", getattr(self, f.name))
-
-    @property
-    def calm(self) -> KalmanParams:
-        """The :class:`KalmanParams` of calm samples."""
-        return KalmanParams(self.gyro_noise_dps, self.bias_walk_dps_per_s, self.calm_acc_noise_deg)
-
-    @property
-    def intense(self) -> KalmanParams:
-        """The :class:`KalmanParams` of intense samples."""
-        return KalmanParams(self.gyro_noise_dps, self.bias_walk_dps_per_s, self.intense_acc_noise_deg)
 
 
 @dataclass(frozen=True)
@@ -140,7 +97,7 @@ class SmootherParams:
     def __post_init__(self):
         _checks.instance("SmootherParams.kalman", self.kalman, KalmanParams)
         for name in ("norm_gain_deg_per_g", "rate_gain_deg_per_dps"):
-            _checks.nonnegative(f"SmootherParams.{name}", getattr(self, name))
+            object.__setattr__(self, name, _checks.nonnegative(f"SmootherParams.{name}", getattr(self, name)))
 
 
 @dataclass(frozen=True)
@@ -158,12 +115,17 @@ class InertialParams:
     tau_s: float
 
     def __post_init__(self):
-        _checks.positive("InertialParams.tau_s", self.tau_s)
+        object.__setattr__(self, "tau_s", _checks.positive("InertialParams.tau_s", self.tau_s))
 
 
 @dataclass(frozen=True)
 class VqfParams:
-    """vqf on the pitch rig (Laidig and Seel 2023): its accelerometer time constant, and the mount.
+    """vqf's parameters (Laidig and Seel 2023): its accelerometer time constant, and the rig's mount.
+
+    The ``params`` of :func:`gaitwatch_lib.orientation.peers.vqf_orientation`
+    (which passes ``tau_acc_s`` to vqf) and of the rig's vqf methods
+    (:func:`gaitwatch_lib.orientation.rig_pitch.rig_vqf`, which also adds
+    ``acc_mount_offset_deg`` to its angle).
 
     Attributes
     ----------
@@ -171,15 +133,27 @@ class VqfParams:
         vqf's ``tauAcc`` (s), > 0: time constant of its accelerometer low-pass.
     acc_mount_offset_deg : float, default 0.0
         Mounting angle of the accelerometer on the rig arm relative to the
-        reference's zero (deg), added to the rig angle.
+        reference's zero (deg), finite, added to the rig angle.
+
+    Raises
+    ------
+    ValueError
+        A value out of range (naming the class and field).
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.orientation.params import VqfParams
+    >>> print(VqfParams(3))
+    VqfParams(tau_acc_s=3.0, acc_mount_offset_deg=0.0)
     """
 
     tau_acc_s: float
     acc_mount_offset_deg: float = 0.0
 
     def __post_init__(self):
-        _checks.positive("VqfParams.tau_acc_s", self.tau_acc_s)
-        _finite("VqfParams.acc_mount_offset_deg", self.acc_mount_offset_deg)
+        object.__setattr__(self, "tau_acc_s", _checks.positive("VqfParams.tau_acc_s", self.tau_acc_s))
+        object.__setattr__(self, "acc_mount_offset_deg",
+                           _checks.finite("VqfParams.acc_mount_offset_deg", self.acc_mount_offset_deg))
 
 
 @dataclass(frozen=True)
@@ -211,46 +185,8 @@ class LeverSmootherParams:
     def __post_init__(self):
         _checks.instance("LeverSmootherParams.kalman", self.kalman, KalmanParams)
         for name in ("lever_x_m", "lever_z_m", "acc_mount_offset_deg"):
-            _finite(f"LeverSmootherParams.{name}", getattr(self, name))
-        _checks.positive("LeverSmootherParams.cutoff_hz", self.cutoff_hz)
-
-
-@dataclass(frozen=True)
-class LabGatedKalmanParams:
-    """The lab's gated filter: two ``(alpha, beta)`` pairs, calm and intense (docs/lab-orientation.md, "The gated Kalman filter").
-
-    Attributes
-    ----------
-    alpha_calm, beta_calm : float
-        The calm samples' pair (> 0), see :class:`LabKalmanParams`.
-    alpha_intense, beta_intense : float
-        The intense samples' pair (> 0).
-
-    Examples
-    --------
-    >>> from gaitwatch_lib.orientation.params import LabGatedKalmanParams
-    >>> print(LabGatedKalmanParams(100.0, 0.001, 10000.0, 1e-5).intense.alpha)
-    10000.0
-    """
-
-    alpha_calm: float
-    beta_calm: float
-    alpha_intense: float
-    beta_intense: float
-
-    def __post_init__(self):
-        for f in fields(self):
-            _checks.positive(f"LabGatedKalmanParams.{f.name}", getattr(self, f.name))
-
-    @property
-    def calm(self) -> LabKalmanParams:
-        """The calm samples' :class:`LabKalmanParams`."""
-        return LabKalmanParams(self.alpha_calm, self.beta_calm)
-
-    @property
-    def intense(self) -> LabKalmanParams:
-        """The intense samples' :class:`LabKalmanParams`."""
-        return LabKalmanParams(self.alpha_intense, self.beta_intense)
+            object.__setattr__(self, name, _checks.finite(f"LeverSmootherParams.{name}", getattr(self, name)))
+        object.__setattr__(self, "cutoff_hz", _checks.positive("LeverSmootherParams.cutoff_hz", self.cutoff_hz))
 
 
 # ---------------------------------------------------------------------------
@@ -430,10 +366,12 @@ def read_params_file(path, classes: Mapping[str, type]) -> ParamsFile:
     Examples
     --------
     >>> from gaitwatch_lib.orientation.params import InertialParams, PARAMS_DIR, read_params_file
+    >>> from gaitwatch_lib.orientation.pitch.kalman import GatedKalmanParams
+    >>> from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
     >>> f = read_params_file(PARAMS_DIR / "legs.toml", {"inertial": InertialParams, "kf": KalmanParams,
-    ...     "gated-kf": GatedKalmanParams, "smoother": SmootherParams})
-    >>> print(f.params["inertial"].tau_s, f.source["study"])
-    5.1 legs
+    ...     "gated-kf": GatedKalmanParams, "smoother": SmootherParams, "mekf": MekfParams})
+    >>> print(f.params["inertial"].tau_s, f.params["mekf"].clipped_excess_g, f.source["study"])
+    5.1 1.0 legs
     """
     path = Path(path)
     if not path.is_file():
@@ -488,7 +426,7 @@ def read_params_file(path, classes: Mapping[str, type]) -> ParamsFile:
 
 def _toml_value(value) -> str:
     if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
+        return toml_string(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__float__"):
         raise ValueError(f"cannot write {value!r} to a parameter file (numbers and strings only)")
     v = float(value)
