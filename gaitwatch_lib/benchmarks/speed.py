@@ -182,7 +182,7 @@ def estimators():
     gated = FROZEN_PARAMS["gated-kf"]
     est.update({
         "gated-smoother": lambda g, a: gated_kalman_pitch(prep(g, a).pitch_rate_dps, prep(g, a).acc_pitch_deg, FS_HZ,
-                                                          prep(g, a).intense, gated.calm, gated.intense, smooth=True),
+                                                          prep(g, a).intense, gated, smooth=True),
         "vqf-batch": lambda g, a: vqf.VQF(1.0 / FS_HZ).updateBatch(*vqf_in(g, a)),
         "vqf-offline": lambda g, a: vqf.offlineVQF(*vqf_in(g, a), None, 1.0 / FS_HZ),
         "python-loop-kf": lambda g, a: python_loop_kf(prep(g, a).pitch_rate_dps, prep(g, a).acc_pitch_deg, FS_HZ,

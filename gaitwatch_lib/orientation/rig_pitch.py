@@ -41,12 +41,13 @@ import numpy as np
 
 from gaitwatch_lib import _checks
 from gaitwatch_lib.conventions import quat_to_matrix
-from gaitwatch_lib.orientation.params import (GatedKalmanParams, LabGatedKalmanParams, LeverSmootherParams,
-    VqfParams)
+from gaitwatch_lib.orientation.params import LeverSmootherParams, VqfParams
 from gaitwatch_lib.orientation.peers import vqf_orientation
 from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
-from gaitwatch_lib.orientation.pitch.kalman import KalmanParams, gated_kalman_pitch, kalman_pitch, smooth_pitch
-from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams, lab_gated_kalman_pitch, lab_kalman_pitch
+from gaitwatch_lib.orientation.pitch.kalman import (GatedKalmanParams, KalmanParams, gated_kalman_pitch, kalman_pitch,
+    smooth_pitch)
+from gaitwatch_lib.orientation.pitch.lab import (LabGatedKalmanParams, LabKalmanParams, lab_gated_kalman_pitch,
+    lab_kalman_pitch)
 from gaitwatch_lib.orientation.pitch.lever_arm import lever_arm_acceleration_g
 
 
@@ -183,7 +184,7 @@ def rig_gated_kf(signals: RigSignals, params: GatedKalmanParams) -> np.ndarray:
     """``gated-kf``: the KF, its accelerometer noise switched by ``signals.intense`` (deg)."""
     _checks.instance("params", params, GatedKalmanParams)
     return gated_kalman_pitch(signals.pitch_rate_dps, signals.acc_pitch_deg, signals.fs_hz, signals.intense,
-                              calm=params.calm, intense_params=params.intense, smooth=False).pitch_deg
+                              params, smooth=False).pitch_deg
 
 
 def rig_smoother(signals: RigSignals, params: KalmanParams) -> np.ndarray:
@@ -217,7 +218,7 @@ def rig_vqf(signals: RigSignals, params: VqfParams) -> np.ndarray:
     """
     _checks.instance("params", params, VqfParams)
     q = vqf_orientation(np.radians(signals.gyro_dps), signals.acc_g, signals.fs_hz, offline=True,
-                        gravity_ms2=signals.gravity_ms2, nav_frame="enu", tauAcc=float(params.tau_acc_s))
+                        gravity_ms2=signals.gravity_ms2, nav_frame="enu", params=params)
     return rig_pitch_from_quat_deg(q, "enu") + params.acc_mount_offset_deg
 
 
@@ -231,4 +232,4 @@ def rig_lab_gated_kf(signals: RigSignals, params: LabGatedKalmanParams) -> np.nd
     """``lab-gated-kf``: the lab's gated KF, its two ``(alpha, beta)`` switched by ``signals.intense`` (deg)."""
     _checks.instance("params", params, LabGatedKalmanParams)
     return lab_gated_kalman_pitch(signals.pitch_rate_dps, signals.acc_pitch_deg, signals.fs_hz, signals.intense,
-                                  params.calm, params.intense).pitch_deg
+                                  params).pitch_deg
