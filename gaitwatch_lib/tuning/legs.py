@@ -30,7 +30,7 @@ import tempfile
 import numpy as np
 
 from gaitwatch_lib.device.profile import default_profile
-from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, leg_pitch
+from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, LEGS_FILE_METHODS, leg_pitch
 from gaitwatch_lib.orientation.methods import LEG, method as registered, tuned_methods
 from gaitwatch_lib.simulate.study import simulate_study
 from gaitwatch_lib.tuning.search import TuningResult, optimise_method_per_trial, tune_method, tuned_params_text
@@ -189,7 +189,14 @@ def params_file(tuned: dict, scores: dict, seed: int, trials_per_experiment: int
                "to physical values (gaitwatch_lib.orientation.methods). training_mean_rmse_deg: each method's\n"
                "mean RMSE over the training trials. Do not edit by hand: re-run the command (add --overwrite\n"
                "to replace this file).")
-    return tuned_params_text("legs", training, command, tuned, scores, TUNABLE, comment, date)
+    # the file's methods that are not searched (mekf) keep their frozen values, so that the file the
+    # command writes holds every method the library reads from it
+    kept = {m: FROZEN_PARAMS[m] for m in LEGS_FILE_METHODS if m not in TUNABLE}
+    if kept:
+        comment += ("\n" + ", ".join(kept) + ": not searched by the command; their values are carried over "
+                    "from the\nfile it replaced (see gaitwatch_lib.orientation.leg_pitch).")
+    return tuned_params_text("legs", training, command, {**kept, **tuned}, scores,
+                             [*TUNABLE, *(m for m in LEGS_FILE_METHODS if m not in TUNABLE)], comment, date)
 
 
 __all__ = ["TUNABLE", "TuningResult", "trial_score", "tune", "leave_one_out", "optimise_each", "training_validations",

@@ -334,7 +334,8 @@ def tuned_params_text(study: str, training_data: str, command: str, params: Mapp
         The command line that tuned them.
     params : mapping method -> parameter object
     scores : mapping method -> float
-        Each method's mean RMSE on the training trials (deg).
+        Each method's mean RMSE on the training trials (deg); a method that
+        was not searched (carried over with its frozen values) has none.
     required : sequence of str
         The methods the file must hold (written in this order).
     comment : str, default ""
@@ -353,4 +354,5 @@ def tuned_params_text(study: str, training_data: str, command: str, params: Mapp
         raise ValueError(f"the parameter file needs every tuned method; missing {missing}")
     source = {"study": study, "training_data": training_data, "command": command,
               "date": date or datetime.date.today().isoformat()}
-    return params_file_text(source, {m: params[m] for m in required}, {m: scores[m] for m in required}, comment)
+    return params_file_text(source, {m: params[m] for m in required},
+                            {m: scores[m] for m in required if m in scores}, comment)
