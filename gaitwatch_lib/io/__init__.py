@@ -5,4 +5,6 @@
   :mod:`~gaitwatch_lib.io.markers` (``MarkerData``), :mod:`~gaitwatch_lib.io.qtm_mat`,
   :mod:`~gaitwatch_lib.io.qtm_tsv`, :mod:`~gaitwatch_lib.io.c3d`: one module per format
 - :mod:`~gaitwatch_lib.io.inspect_file`: describe any of them (``gaitwatch inspect``)
+- :mod:`~gaitwatch_lib.io.files`: every reader opens its input through it (regular files of bounded size only)
+- :mod:`~gaitwatch_lib.io.toml_out`: the one TOML string escaper of the library's TOML writers
 """
