@@ -120,3 +120,18 @@ def test_describe_v73_qtm_mat(tmp_path):
     d = describe_file(p)
     assert (d["kind"], d["n_markers"], d["n_frames"], d["rate_hz"]) == ("qtm-mat", 1, 9, 200.0)
     assert d["labels"] == ["back_hip"] and d["start"] == "2024-05-06T07:08:09"
+
+
+def test_what_is_no_file_is_refused_by_name(tmp_path, capsys):
+    assert cli.main(["inspect", str(tmp_path)]) == 2
+    assert f"{tmp_path}: is a directory, not a regular file" in capsys.readouterr().err
+    with pytest.raises(FileFormatError, match="/dev/urandom: is a character device"):
+        describe_file("/dev/urandom")
+
+
+def test_tsv_with_byte_order_mark_is_described(tmp_path):
+    p = tmp_path / "bom.tsv"
+    p.write_bytes(b"\xef\xbb\xbf" + write_qtm_tsv(MarkerData(("a",), np.ones((1, 4, 3)), 100.0),
+                                                  tmp_path / "t.tsv").read_bytes())
+    d = describe_file(p)
+    assert (d["kind"], d["labels"], d["n_frames"]) == ("qtm-tsv", ["a"], 4)

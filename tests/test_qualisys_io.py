@@ -486,3 +486,87 @@ def test_real_tsv_rewritten_byte_identical(tmp_path, name, layout):
     m = read_qtm_tsv(src)
     out = write_qtm_tsv(m, tmp_path / name, layout=layout)
     assert out.read_bytes() == src.read_bytes()
+
+
+# ---------------------------------------------------------------- bad input
+
+def test_tsv_with_a_byte_order_mark_reads(tmp_path):
+    m = make_markers(gaps=False)
+    p = write_qtm_tsv(m, tmp_path / "a.tsv")
+    q = tmp_path / "bom.tsv"
+    q.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())
+    np.testing.assert_array_equal(read_markers(q).positions_mm, read_markers(p).positions_mm)
+
+
+def test_tsv_frequency_contradicting_the_time_column(tmp_path):
+    p = write_qtm_tsv(make_markers(gaps=False), tmp_path / "a.tsv")
+    text = p.read_text().replace("FREQUENCY\t200", "FREQUENCY\t20")
+    assert "FREQUENCY\t20\n" in text
+    p.write_text(text)
+    with pytest.raises(FileFormatError, match=r"line 14: Time goes from 0.0 to 0.005 s.* FREQUENCY contradicts the Time column"):
+        read_qtm_tsv(p)
+
+
+def test_tsv_repeated_labels_and_non_finite_cells(tmp_path):
+    rows = "1\t0.01\t1\t2\t3\t4\t5\t6\r\n"
+    p = _write(tmp_path, HEADER.format(nf=1, nm=2, inc="3D").replace("\ta\tb", "\ta\ta") + rows)
+    with pytest.raises(FileFormatError, match="label 'a' is given to markers 1 and 2"):
+        read_qtm_tsv(p)
+    p = _write(tmp_path, HEADER.format(nf=1, nm=2, inc="3D") + rows.replace("\t3\t", "\t1e400\t"))
+    with pytest.raises(FileFormatError, match="line 11, column 5: '1e400' is not a finite number"):
+        read_qtm_tsv(p)
+
+
+def test_tsv_mixed_encodings_refused_latin1_read(tmp_path):
+    rows = "1\t0.01\t1\t2\t3\t4\t5\t6\r\n"
+    text = HEADER.format(nf=1, nm=2, inc="3D") + rows
+    p = tmp_path / "x.tsv"
+    p.write_bytes(text.replace("\ta\tb", "\tKnie_\xe4\tb").encode("latin-1"))  # Latin-1 throughout
+    assert read_qtm_tsv(p).labels == ("Knie_ä", "b")
+    p.write_bytes(text.replace("\ta\tb", "\tKnie_ä\tb").encode("utf-8").replace(b"\tb\r", b"\t\xe4\r"))
+    with pytest.raises(FileFormatError, match="line 10: the byte 0xe4 is not UTF-8.*mixed encodings"):
+        read_qtm_tsv(p)
+
+
+def _c3d_next_offset(raw, name):
+    """Byte offset of the 'next' word of the first parameter called ``name`` in a build_c3d file."""
+    i = raw.index(name.encode(), 512)
+    return i + len(name)
+
+
+def test_c3d_parameter_loop_is_refused(tmp_path):
+    p = tmp_path / "loop.c3d"
+    build_c3d(p, np.zeros((1, 2, 3)), ["A"], 100.0, -1.0)
+    raw = bytearray(p.read_bytes())
+    off = _c3d_next_offset(raw, "SCALE")
+    struct.pack_into("<h", raw, off, -(2 + len("SCALE")))  # 'next' of SCALE points at SCALE itself
+    p.write_bytes(bytes(raw))
+    with pytest.raises(FileFormatError, match="the 'next' pointer of parameter SCALE .* points backwards"):
+        read_c3d(p)
+
+
+def test_c3d_float_data_read_as_integers_is_refused(tmp_path):
+    p = tmp_path / "f.c3d"
+    build_c3d(p, np.full((2, 30, 3), 100.0), ["A", "B"], 100.0, -0.5)
+    raw = bytearray(p.read_bytes())
+    for off in (_c3d_next_offset(raw, "SCALE") + 2 + 2, 12):  # the parameter's value, then header word 7-8
+        struct.pack_into("<f", raw, off, 0.5)
+    p.write_bytes(bytes(raw))
+    with pytest.raises(FileFormatError, match="beyond the 30 frames .* POINT:SCALE's sign"):
+        read_c3d(p)
+
+
+def test_mat_repeated_labels_and_bad_frame_rate(tmp_path):
+    m = MarkerData(("a", "b"), np.ones((2, 4, 3)), 100.0)
+    p = write_qtm_mat(m, tmp_path / "t.mat")
+    mat = scipy.io.loadmat(p, squeeze_me=False, struct_as_record=True)
+    s = mat["t"]
+    s[0, 0]["Trajectories"][0, 0]["Labeled"][0, 0]["Labels"] = np.array([["a", "a"]], dtype=object)
+    scipy.io.savemat(tmp_path / "dup.mat", {"dup": s})
+    with pytest.raises(FileFormatError, match="Labels: label 'a' is given to markers 1 and 2"):
+        read_qtm_mat(tmp_path / "dup.mat")
+    s[0, 0]["Trajectories"][0, 0]["Labeled"][0, 0]["Labels"] = np.array([["a", "b"]], dtype=object)
+    s[0, 0]["FrameRate"] = np.array([[np.inf]])
+    scipy.io.savemat(tmp_path / "inf.mat", {"inf": s})
+    with pytest.raises(FileFormatError, match="FrameRate is inf"):
+        read_qtm_mat(tmp_path / "inf.mat")

@@ -151,3 +151,58 @@ def test_header_table(rec):
     table = header_table(rec)
     assert table.loc["SampFreq", "value"] == 200
     assert "777 rows" in table.loc["NSamples", "meaning"]
+
+
+def test_counts_that_int16_cannot_hold_unaltered_are_refused(rec, tmp_path):
+    data = rec.counts.astype(float)
+    _write_raw(tmp_path / "whole.mat", data)  # whole numbers as doubles: read as they are
+    assert np.array_equal(read_gaitwatch_mat(tmp_path / "whole.mat").counts, rec.counts)
+    _write_raw(tmp_path / "units.mat", data / 1000.0)  # physical units: never cast to int16
+    with pytest.raises(FileFormatError, match=r"units\.mat: data is float64 with .* fractional values"):
+        read_gaitwatch_mat(tmp_path / "units.mat")
+    _write_raw(tmp_path / "complex.mat", data + 1j)
+    with pytest.raises(FileFormatError, match="data is complex"):
+        read_gaitwatch_mat(tmp_path / "complex.mat")
+
+
+@pytest.mark.parametrize("fs, words", [(np.nan, "SampFreq is nan"), (np.inf, "SampFreq is inf"),
+                                       (1e-9, "SampFreq is 1e-09"), ("200", "SampFreq is text '200'"),
+                                       (200.5, "SampFreq is 200.5")])
+def test_sampling_rate_must_be_whole_hz(tmp_path, fs, words):
+    _write_raw(tmp_path / "a.mat", np.zeros((10, 23), np.int16), SampFreq=fs)
+    with pytest.raises(FileFormatError, match=words):
+        read_gaitwatch_mat(tmp_path / "a.mat")
+
+
+def test_other_channel_counts_are_not_gaitwatch(tmp_path):
+    for n in (22, 24):
+        _write_raw(tmp_path / "a.mat", np.zeros((10, n), np.int16), NChannels=np.uint16(n))
+        with pytest.raises(FileFormatError, match=f"NChannels says {n} channels.*not a GaitWatch recording"):
+            read_gaitwatch_mat(tmp_path / "a.mat")
+
+
+def test_header_dates_are_checked(rec, tmp_path):
+    bad = np.array([[0, 0, 8, 0, 10, 13, 14]], np.uint8)
+    _write_raw(tmp_path / "a.mat", np.zeros((10, 23), np.int16), time_begin=bad)
+    with pytest.raises(FileFormatError, match="time_begin is day 10, month 13, year 2014"):
+        read_gaitwatch_mat(tmp_path / "a.mat")
+    raw = bytearray(write_sd_dump(rec, tmp_path / "card.bin").read_bytes())
+    raw[10] = 13  # time_begin's month
+    (tmp_path / "card.bin").write_bytes(bytes(raw))
+    with pytest.raises(FileFormatError, match="month 13"):
+        read_sd_dump(tmp_path / "card.bin")
+    _write_raw(tmp_path / "b.mat", np.zeros((10, 23), np.int16), time_begin=np.zeros((1, 7), np.uint8))
+    assert read_gaitwatch_mat(tmp_path / "b.mat").header.start is None  # no date at all is allowed
+
+
+def test_read_recording_refuses_what_is_no_recording(tmp_path):
+    (tmp_path / "walk.tsv").write_text("NO_OF_FRAMES\t3\nFREQUENCY\t100\n")
+    with pytest.raises(FileFormatError, match=r"walk\.tsv: not a GaitWatch recording.*QTM TSV export"):
+        read_recording(tmp_path / "walk.tsv")
+    (tmp_path / "noise.bin").write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(FileFormatError, match="not a GaitWatch recording.*byte 5 is 4"):
+        read_recording(tmp_path / "noise.bin")
+    with pytest.raises(FileFormatError, match="is a directory, not a regular file"):
+        read_recording(tmp_path)
+    with pytest.raises(FileFormatError, match="character device"):
+        read_recording("/dev/zero")

@@ -17,12 +17,19 @@ interleaved point and analog data. :func:`read_c3d` reads
   numbers of captures beyond frame 65535), falling back on the header words
   where a parameter is absent.
 
-It checks that the file is at least the header and one parameter block long,
-has 0x50 in byte 2, a parameter block inside the file, a supported processor
-type, parameters inside the file, a positive ``POINT:RATE`` and the bytes
-every frame needs; anything else is refused with a
-:class:`~gaitwatch_lib.errors.FileFormatError` naming the file and the field.
-Analog data are skipped; C3D files are not written.
+It checks that the file is a regular file at least the header and one
+parameter block long, has 0x50 in byte 2, a parameter block inside the file,
+a supported processor type, parameters inside the file whose "next"
+pointers lead forward (a pointer back, or onto itself, would loop for ever),
+a ``POINT:RATE`` of 1..100000 Hz agreeing with header word 11-12, a
+``POINT:SCALE`` whose sign (float or integer data) agrees with header word
+7-8, the bytes every frame needs and no more than one frame's worth beyond
+them (float data read as integers leave half the file over), whole-numbered
+residual words in float data (what a wrong number format, e.g. DEC floats
+read as Intel, breaks), unique non-empty labels and finite coordinates;
+anything else is refused with a :class:`~gaitwatch_lib.errors.FileFormatError`
+naming the file and the field. A label is read as UTF-8 where it is valid
+UTF-8, else as Latin-1. Analog data are skipped; C3D files are not written.
 
 Examples
 --------
@@ -41,13 +48,15 @@ byte 2 is 0x00; a C3D file has 0x50 there: not a C3D file
 
 from __future__ import annotations
 
+import math
 import struct
 from pathlib import Path
 
 import numpy as np
 
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.io.markers import MarkerData
+from gaitwatch_lib.io.files import read_bytes
+from gaitwatch_lib.io.markers import MarkerData, check_coordinates, check_frame_rate, check_labels
 
 #: C3D processor types this reader supports.
 C3D_PROCESSORS = {84: "Intel", 85: "DEC", 86: "MIPS/SGI"}
@@ -60,6 +69,14 @@ def _dec_to_float(raw: bytes | np.ndarray, count: int) -> np.ndarray:
     exp_zero = (u[:, 1] & 0x7F80) == 0
     v[exp_zero] = 0.0
     return v
+
+
+def _text(b: bytes) -> str:
+    """A C3D character parameter: ASCII by the standard; UTF-8 where it is valid UTF-8, else Latin-1."""
+    try:
+        return b.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        return b.decode("latin-1").strip()
 
 
 class _C3DReader:
@@ -128,11 +145,10 @@ class _C3DReader:
                 if dtype == -1:
                     b = raw[d: d + count]
                     if ndim <= 1:
-                        value = b.decode("latin-1").strip()
+                        value = _text(b)
                     else:
                         w = dims[0]
-                        value = [b[k * w:(k + 1) * w].decode("latin-1").strip()
-                                 for k in range(count // max(w, 1))]
+                        value = [_text(b[k * w:(k + 1) * w]) for k in range(count // max(w, 1))]
                 elif dtype == 1:
                     value = np.frombuffer(raw, dtype=np.uint8, count=count, offset=d).copy()
                 elif dtype == 2:
@@ -144,6 +160,11 @@ class _C3DReader:
                 params.append((gid, name, value))
             if nxt == 0:
                 break
+            if nxt < 0:
+                raise FileFormatError(path, f"parameter section: the 'next' pointer of "
+                                            f"{'group' if gid < 0 else 'parameter'} {name} (byte {p + 1}) is "
+                                            f"{nxt}: it points backwards (a loop); the parameter section is "
+                                            "corrupt")
             off = p + nxt
         out: dict[str, object] = {}
         for gid, name, value in params:
@@ -201,11 +222,16 @@ def read_c3d(path) -> MarkerData:
     Raises
     ------
     FileFormatError
-        Not a C3D file (byte 2 not 0x50), an unsupported processor type, an
-        inconsistent header, or truncated (fewer bytes than the frames need).
+        Not a C3D file (byte 2 not 0x50), an unsupported processor type, a
+        parameter section whose "next" pointer points backwards (a loop), a
+        header and parameters that disagree (rate, the sign of the scale), a
+        frame rate outside 1..100000 Hz, data that are not in the file's
+        number format (fractional residual words), a repeated or empty label,
+        an infinite coordinate, or truncated (fewer bytes than the frames
+        need) or longer by frames the header does not describe.
     """
     path = Path(path)
-    raw = path.read_bytes()
+    raw = read_bytes(path)
     r = _C3DReader(path, raw)
     prm = r.parameters()
     n_points_hdr = r.u16(2)[0]
@@ -235,8 +261,15 @@ def read_c3d(path) -> MarkerData:
         analog_per_frame = analog_used * int(round(analog_rate / rate))
     else:
         analog_per_frame = analog_per_frame_hdr
+    fmt = f"processor type {r.proc} ({C3D_PROCESSORS[r.proc]}: byte 4 of the parameter section)"
     if not rate > 0:
         raise FileFormatError(path, f"POINT:RATE is {rate}; expected a positive frame rate")
+    rate = check_frame_rate(path, "POINT:RATE", rate, f": is the number format, {fmt}, the file's?")
+    if "POINT:SCALE" in prm and math.isfinite(scale_hdr) and scale_hdr != 0 and (scale_hdr < 0) != (scale < 0):
+        raise FileFormatError(path, f"POINT:SCALE is {scale:g} but header word 7-8 says {scale_hdr:g}: the sign "
+                                    "says whether the data are floats (< 0) or integers (> 0), and they disagree")
+    if "POINT:RATE" in prm and math.isfinite(rate_hdr) and rate_hdr > 0 and abs(rate_hdr / rate - 1) > 1e-3:
+        raise FileFormatError(path, f"POINT:RATE is {rate:g} Hz but header word 11-12 says {rate_hdr:g} Hz")
     labels: list[str] = []
     for key in ["POINT:LABELS"] + [f"POINT:LABELS{k}" for k in range(2, 100)]:
         v = prm.get(key)
@@ -247,6 +280,7 @@ def read_c3d(path) -> MarkerData:
         labels.extend([v] if isinstance(v, str) else list(v))
     labels = labels[:n_points]
     labels += [f"point{k + 1}" for k in range(len(labels), n_points)]
+    labels = list(check_labels(path, labels, "POINT:LABELS"))
 
     is_float = scale < 0
     word = 4 if is_float else 2
@@ -257,7 +291,14 @@ def read_c3d(path) -> MarkerData:
         have = max(0, (len(raw) - start) // max(per_frame * word, 1))
         raise FileFormatError(path, f"truncated: {n_frames} frames of {per_frame} values from "
                                     f"block {data_start} need {need} bytes; the file has "
-                                    f"{len(raw)} ({have} complete frames)")
+                                    f"{len(raw)} ({have} complete frames) (or the header is misread: "
+                                    f"is the byte order, {fmt}, the file's?)")
+    spare = len(raw) - need
+    if per_frame and spare >= max(512, per_frame * word):
+        raise FileFormatError(path, f"the file holds {spare} bytes ({spare // (per_frame * word)} frames of "
+                                    f"{per_frame} {'floats' if is_float else 'integers'}) beyond the {n_frames} "
+                                    "frames its header and parameters describe: the frame count, or POINT:SCALE's "
+                                    "sign (< 0: float data, > 0: integer data), is wrong")
     count = per_frame * n_frames
     if is_float:
         vals = r.floats(start, count)
@@ -268,10 +309,23 @@ def read_c3d(path) -> MarkerData:
     resid_word = vals[:, :, 3].T
     if not is_float:
         xyz *= scale
+    if is_float:
+        frac = np.isfinite(resid_word) & (resid_word != np.round(resid_word))
+        if frac.any():
+            i, k = np.argwhere(frac)[0]
+            raise FileFormatError(path, f"the residual word of point {labels[i]!r} at frame {first_frame + k} is "
+                                        f"{float(resid_word[i, k])!r}, not a whole number as in every float C3D file: "
+                                        f"the data are not in the number format of {fmt}")
+        bad = ~np.isfinite(resid_word)
+        if bad.any():
+            i, k = np.argwhere(bad)[0]
+            raise FileFormatError(path, f"the residual word of point {labels[i]!r} at frame {first_frame + k} is "
+                                        f"{float(resid_word[i, k])!r}: not the number format of {fmt}")
     rw = np.rint(resid_word).astype(np.int64)
     invalid = rw < 0
     res = (rw & 0xFF).astype(float) * abs(scale)
     res[invalid] = np.nan
     xyz[invalid] = np.nan
+    check_coordinates(path, xyz, labels, "point data", int(first_frame))
     return MarkerData(labels=tuple(labels), positions_mm=xyz, rate_hz=rate,
                       first_frame=int(first_frame), residuals_mm=res, path=path, kind="c3d")

@@ -29,6 +29,7 @@ from pathlib import Path
 import scipy.io
 
 from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.io.files import read_head, regular_file
 from gaitwatch_lib.io.markers import MarkerData
 from gaitwatch_lib.io.qtm_mat import read_qtm_mat
 from gaitwatch_lib.io.qualisys import marker_file_kind, read_markers
@@ -105,8 +106,10 @@ def describe_file(path) -> dict:
     FileNotFoundError
         No such file.
     FileFormatError
-        Not one of the supported kinds (the message names the file and lists
-        them), or a file of a supported kind that is malformed.
+        Not a regular file (a directory, FIFO or device: refused before it is
+        opened, :func:`~gaitwatch_lib.io.files.regular_file`), not one of the
+        supported kinds (the message names the file and lists them), or a
+        file of a supported kind that is malformed.
 
     Examples
     --------
@@ -119,19 +122,14 @@ def describe_file(path) -> dict:
     >>> d["kind"], d["n_markers"], d["n_frames"], d["rate_hz"]
     ('qtm-tsv', 2, 5, 100.0)
     """
-    path = Path(path).resolve()
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    if not path.is_file():
-        raise FileFormatError(path, f"not a file; {_SUPPORTED_TEXT}")
-    with open(path, "rb") as fh:
-        head = fh.read(1024)
+    path = regular_file(Path(path)).resolve()  # the name given in messages about what it is
+    head = read_head(path, 1024)
     info: dict
     if head.startswith(b"MATLAB") and b"7.3" not in head[:20]:
         names = _mat_variable_names(path)
         if names is None:
             raise FileFormatError(path, f"MATLAB signature but unreadable as v5 MAT; {_SUPPORTED_TEXT}")
-        if "data" in names and "FileHeader" in names:
+        if "data" in names or "FileHeader" in names:  # a GaitWatch recording, or half of one
             info = _describe_recording(read_gaitwatch_mat(path), "gaitwatch")
         elif len(names) == 1:
             info = _describe_markers(read_qtm_mat(path))
@@ -141,7 +139,7 @@ def describe_file(path) -> dict:
                                         f"export (one struct); {_SUPPORTED_TEXT}")
     else:
         kind = marker_file_kind(path)
-        if kind == "qtm-tsv" and not re.match(rb"[A-Z][A-Z0-9_]*\t", head):
+        if kind == "qtm-tsv" and not re.match(rb"(\xef\xbb\xbf)?[A-Z][A-Z0-9_]*\t|\xff\xfe|\xfe\xff", head):
             raise FileFormatError(path, "text without a QTM header line (NO_OF_FRAMES ...); "
                                         f"unsupported file; {_SUPPORTED_TEXT}")
         if kind is not None:

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from gaitwatch_lib import _checks
+from gaitwatch_lib.errors import FileFormatError
 
 #: The kinds of marker file, as :attr:`MarkerData.kind` names them (and
 #: :func:`gaitwatch_lib.io.qualisys.read_markers` understands).
@@ -277,3 +278,109 @@ def format_qtm_timestamp(t: _dt.datetime | None, millis: bool) -> str:
         s += f".{t.microsecond // 1000:03d}"
     return s
 
+
+
+# --------------------------------------------------------------------------
+# checks every marker-file reader makes (the message names the file and the field)
+# --------------------------------------------------------------------------
+
+#: Frame rates a marker file may declare, Hz (motion capture runs at tens to thousands of Hz;
+#: a rate outside these is a misread field, e.g. the wrong number format).
+FRAME_RATE_RANGE_HZ = (1.0, 100000.0)
+
+
+def check_frame_rate(path, field_name: str, value, hint: str = "") -> float:
+    """A marker file's frame rate as a float; FileFormatError unless a number in :data:`FRAME_RATE_RANGE_HZ`.
+
+    Parameters
+    ----------
+    path : str, Path or None
+        The file (named in the message).
+    field_name : str
+        The field that holds the rate (``'FREQUENCY'``, ``'POINT:RATE'``, ``'FrameRate'``).
+    value : float
+        The rate as read, Hz.
+    hint : str, default ""
+        Appended to the message (e.g. what else may be wrong).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.errors import FileFormatError
+    >>> check_frame_rate("walk.tsv", "FREQUENCY", 120)
+    120.0
+    >>> try:
+    ...     check_frame_rate("walk.tsv", "FREQUENCY", float("inf"))
+    ... except FileFormatError as exc:
+    ...     print(exc)
+    walk.tsv: FREQUENCY is inf; expected a frame rate of 1..100000 Hz
+    """
+    lo, hi = FRAME_RATE_RANGE_HZ
+    try:
+        rate = float(value)
+    except (TypeError, ValueError):
+        rate = float("nan")
+    if isinstance(value, (str, bytes, bool, np.bool_)) or not lo <= rate <= hi:
+        raise FileFormatError(path, f"{field_name} is {value!r}; expected a frame rate of {lo:g}..{hi:g} Hz{hint}")
+    return rate
+
+
+def check_labels(path, labels, field_name: str) -> tuple:
+    """Marker labels as a tuple of str; FileFormatError for an empty or a repeated label.
+
+    A repeated label would make :meth:`MarkerData.marker` return the first
+    of two trajectories silently; an empty one cannot be asked for.
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.errors import FileFormatError
+    >>> try:
+    ...     check_labels("walk.tsv", ["knee", "toe", "knee"], "MARKER_NAMES")
+    ... except FileFormatError as exc:
+    ...     print(exc)
+    walk.tsv: MARKER_NAMES: label 'knee' is given to markers 1 and 3; labels must be unique
+    """
+    labels = tuple(str(x) for x in labels)
+    first: dict[str, int] = {}
+    for k, lab in enumerate(labels):
+        if not lab.strip():
+            raise FileFormatError(path, f"{field_name}: marker {k + 1} has an empty label")
+        if lab in first:
+            raise FileFormatError(path, f"{field_name}: label {lab!r} is given to markers {first[lab] + 1} and "
+                                        f"{k + 1}; labels must be unique")
+        first[lab] = k
+    return labels
+
+
+def check_coordinates(path, positions_mm: np.ndarray, labels, field_name: str, first_frame: int = 1) -> None:
+    """FileFormatError if a coordinate is infinite (NaN marks a missing marker; infinity is no position).
+
+    Parameters
+    ----------
+    path : str, Path or None
+    positions_mm : ndarray, shape (n_markers, n_frames, 3)
+    labels : sequence of str
+    field_name : str
+        Where the coordinates are in the file (for the message).
+    first_frame : int, default 1
+        Number of the first frame (the message gives the frame's number).
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.errors import FileFormatError
+    >>> p = np.zeros((1, 3, 3)); p[0, 1, 2] = np.inf
+    >>> try:
+    ...     check_coordinates("walk.tsv", p, ["knee"], "data rows")
+    ... except FileFormatError as exc:
+    ...     print(exc)
+    walk.tsv: data rows: marker 'knee' has Z = inf at frame 2 (an overflow?); a coordinate must be finite
+    """
+    bad = np.isinf(positions_mm)
+    if bad.any():
+        i, k, ax = np.argwhere(bad)[0]
+        raise FileFormatError(path, f"{field_name}: marker {labels[i]!r} has {'XYZ'[ax]} = "
+                                    f"{positions_mm[i, k, ax]} at frame {first_frame + k} (an overflow?); "
+                                    "a coordinate must be finite")

@@ -17,10 +17,13 @@ the fields
 
 :func:`read_qtm_mat` checks each of these and refuses anything else with a
 :class:`~gaitwatch_lib.errors.FileFormatError` naming the file and the field:
-not a MAT file, not exactly one struct variable, no ``FrameRate`` or
-``Trajectories``, no labelled trajectories (only ``Unidentified``, or
-``Count`` 0), a non-numeric ``FrameRate``/``StartFrame``/``Frames``/``Count``,
-``Count`` or ``Frames`` disagreeing with ``Labels`` or ``Data``. Version 5
+not a regular file, not a MAT file, not exactly one struct variable, no
+``FrameRate`` or ``Trajectories``, no labelled trajectories (only
+``Unidentified``, or ``Count`` 0), a ``FrameRate`` that is no frame rate of
+1..100000 Hz (NaN, inf, text), a ``StartFrame``/``Frames``/``Count`` that is
+no whole number, ``Count`` or ``Frames`` disagreeing with ``Labels`` or
+``Data``, a repeated or empty label, complex ``Data`` or an infinite
+coordinate (NaN marks a missing marker). Version 5
 files are read with :func:`scipy.io.loadmat`, version 7.3 (HDF5, as QTM
 writes large captures) with :mod:`h5py`. :func:`write_qtm_mat` writes v5;
 its output is byte-identical for identical input (the MAT header's date is
@@ -39,6 +42,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -48,7 +52,9 @@ import scipy.io
 
 from gaitwatch_lib.atomic import atomic_path
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.io.markers import MarkerData, format_qtm_timestamp, parse_qtm_clock, parse_qtm_timestamp
+from gaitwatch_lib.io.files import regular_file
+from gaitwatch_lib.io.markers import (MarkerData, check_coordinates, check_frame_rate, check_labels,
+    format_qtm_timestamp, parse_qtm_clock, parse_qtm_timestamp)
 from gaitwatch_lib.io.recording import fix_mat_header_date, load_mat_variables
 
 
@@ -71,9 +77,17 @@ def _mat_scalar(value, path, name) -> float:
     a = np.asarray(value)
     if a.dtype == object and a.size == 1:
         a = np.asarray(a.reshape(-1)[0])
-    if a.size != 1 or a.dtype.kind not in "biuf":
+    if a.size != 1 or a.dtype.kind not in "iuf":
         raise FileFormatError(path, f"{name} is {a!r}; expected one number")
     return float(a.reshape(-1)[0])
+
+
+def _mat_whole(value, path, name, minimum: int = 0) -> int:
+    """One whole number >= ``minimum`` (a frame number or count); FileFormatError otherwise."""
+    v = _mat_scalar(value, path, name)
+    if not (math.isfinite(v) and v.is_integer() and v >= minimum):
+        raise FileFormatError(path, f"{name} is {v!r}; expected a whole number >= {minimum}")
+    return int(v)
 
 
 class _V5Struct:
@@ -110,7 +124,14 @@ def _is_hdf5(path: Path) -> bool:
 
 
 def _qtm_result(path, labels, data, rate, start_frame, stamp, types, n_frames_field):
-    data = np.asarray(data, dtype=float)
+    labels = check_labels(path, labels, "Trajectories.Labeled.Labels")
+    rate = check_frame_rate(path, "FrameRate", rate)
+    data = np.asarray(data)
+    if data.dtype.kind not in "iuf":
+        raise FileFormatError(path, f"Trajectories.Labeled.Data is of type {data.dtype} "
+                                    f"({'complex' if data.dtype.kind == 'c' else 'not real numbers'}); "
+                                    "expected real numbers (mm)")
+    data = data.astype(float)
     n = len(labels)
     if data.ndim == 2 and n == 1:
         data = data[None]
@@ -121,6 +142,7 @@ def _qtm_result(path, labels, data, rate, start_frame, stamp, types, n_frames_fi
         raise FileFormatError(path, f"Frames is {int(n_frames_field)} but "
                                     f"Trajectories.Labeled.Data has {data.shape[2]} frames")
     pos = np.transpose(data[:, :3, :], (0, 2, 1)).copy()
+    check_coordinates(path, pos, labels, "Trajectories.Labeled.Data", int(start_frame))
     res = data[:, 3, :].copy() if data.shape[1] >= 4 else None
     if types is not None:
         types = np.asarray(types)
@@ -159,8 +181,7 @@ def _read_qtm_mat_v5(path: Path) -> MarkerData:
     if "Labeled" not in t or not _v5_is_struct(t.get("Labeled")):
         raise _no_labelled(path, t.names, s.names)
     lab = _V5Struct(t.get("Labeled"))
-    count = int(_mat_scalar(lab.get("Count"), path, "Trajectories.Labeled.Count")) \
-        if "Count" in lab else None
+    count = _mat_whole(lab.get("Count"), path, "Trajectories.Labeled.Count") if "Count" in lab else None
     if count == 0 or "Data" not in lab or "Labels" not in lab:
         raise _no_labelled(path, t.names, s.names)
     labels = _v5_cell_strings(lab.get("Labels"))
@@ -168,8 +189,8 @@ def _read_qtm_mat_v5(path: Path) -> MarkerData:
         raise FileFormatError(path, f"Trajectories.Labeled.Count is {count} but Labels has "
                                     f"{len(labels)} names")
     rate = _mat_scalar(s.get("FrameRate"), path, "FrameRate")
-    start = _mat_scalar(s.get("StartFrame"), path, "StartFrame") if "StartFrame" in s else 1
-    frames = _mat_scalar(s.get("Frames"), path, "Frames") if "Frames" in s else None
+    start = _mat_whole(s.get("StartFrame"), path, "StartFrame") if "StartFrame" in s else 1
+    frames = _mat_whole(s.get("Frames"), path, "Frames") if "Frames" in s else None
     stamp = _mat_string(s.get("Timestamp")) if "Timestamp" in s else None
     types = np.asarray(lab.get("Type")) if "Type" in lab else None
     return _qtm_result(path, labels, lab.get("Data"), rate, start, stamp, types, frames)
@@ -220,8 +241,7 @@ def _read_qtm_mat_v73(path: Path) -> MarkerData:
         if "Labeled" not in tfields or not isinstance(tg["Labeled"], h5py.Group):
             raise _no_labelled(path, tfields, top)
         lab = _h5_value(f, tg["Labeled"])
-        count = int(_mat_scalar(lab["Count"], path, "Trajectories.Labeled.Count")) \
-            if "Count" in lab else None
+        count = _mat_whole(lab["Count"], path, "Trajectories.Labeled.Count") if "Count" in lab else None
         if count == 0 or "Data" not in lab or "Labels" not in lab:
             raise _no_labelled(path, tfields, top)
         labels = lab["Labels"]
@@ -232,8 +252,8 @@ def _read_qtm_mat_v73(path: Path) -> MarkerData:
         val = {k: _h5_value(f, g[k]) for k in ("FrameRate", "StartFrame", "Frames", "Timestamp")
                if k in g}
     rate = _mat_scalar(val["FrameRate"], path, "FrameRate")
-    start = _mat_scalar(val["StartFrame"], path, "StartFrame") if "StartFrame" in val else 1
-    frames = _mat_scalar(val["Frames"], path, "Frames") if "Frames" in val else None
+    start = _mat_whole(val["StartFrame"], path, "StartFrame") if "StartFrame" in val else 1
+    frames = _mat_whole(val["Frames"], path, "Frames") if "Frames" in val else None
     return _qtm_result(path, labels, lab["Data"], rate, start, val.get("Timestamp"),
                        lab.get("Type"), frames)
 
@@ -272,9 +292,7 @@ def read_qtm_mat(path) -> MarkerData:
     >>> read_qtm_mat(p).positions_mm.shape
     (1, 4, 3)
     """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
+    path = regular_file(path)
     if _is_hdf5(path):
         return _read_qtm_mat_v73(path)
     return _read_qtm_mat_v5(path)

@@ -11,16 +11,21 @@ no trailing tab on the column line, Time from 1/FREQUENCY and missing markers
 as ``0, 0, 0``; the newer one (QTM 2020s) has ``TRAJECTORY_TYPES``, a trailing
 tab, Time from 0 and missing markers as empty cells.
 
-:func:`read_qtm_tsv` checks: the file is text (no NUL bytes) starting with
-a header line, ``DATA_INCLUDED`` is 3D (not a 6D rigid-body,
-angle or 2D export), ``FREQUENCY`` is present and a positive number in Hz,
-``MARKER_NAMES`` is present, ``NO_OF_MARKERS`` agrees with it,
-``NO_OF_FRAMES``/``NO_OF_CAMERAS`` are integers, the column line and every
-row have 3 columns per marker (plus Frame and/or Time), every cell is a
-number or empty, ``NO_OF_FRAMES`` agrees with the rows and the first Frame
-is an integer. Anything else is refused with a
-:class:`~gaitwatch_lib.errors.FileFormatError` naming the file, the line and
-the field. :func:`write_qtm_tsv` writes either layout; its output is
+:func:`read_qtm_tsv` checks: the file is a regular file of text (UTF-8,
+with or without a byte-order mark, or Latin-1 throughout; no NUL byte; a
+file mixing the two, or UTF-16, is refused) starting with a header line,
+``DATA_INCLUDED`` is 3D (not a 6D rigid-body, angle or 2D export),
+``FREQUENCY`` is present and a frame rate of 1..100000 Hz, ``MARKER_NAMES``
+is present and lists unique, non-empty names, ``NO_OF_MARKERS`` agrees with
+it, ``NO_OF_FRAMES``/``NO_OF_CAMERAS`` are integers, the column line and
+every row have 3 columns per marker (plus Frame and/or Time), every cell is
+a finite number or empty (``1e400``, ``inf`` and ``nan`` are refused: a
+missing marker is an empty cell or ``0, 0, 0``), ``NO_OF_FRAMES`` agrees
+with the rows, the Frame column counts up by one from a whole number, and
+the Time column advances by ``1 / FREQUENCY`` per row (a ``FREQUENCY`` that
+contradicts it would make a 20-s capture 2 s long). Anything else is refused
+with a :class:`~gaitwatch_lib.errors.FileFormatError` naming the file, the
+line and the field. :func:`write_qtm_tsv` writes either layout; its output is
 byte-identical for identical input, and a real QTM export read and written
 back in its own layout is byte-identical to the original.
 
@@ -44,9 +49,13 @@ import numpy as np
 
 from gaitwatch_lib.atomic import atomic_path
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.io.markers import MarkerData, format_qtm_timestamp, parse_qtm_clock, parse_qtm_timestamp
+from gaitwatch_lib.io.files import read_bytes
+from gaitwatch_lib.io.markers import (MarkerData, check_frame_rate, check_labels, format_qtm_timestamp,
+    parse_qtm_clock, parse_qtm_timestamp)
 
 _HEADER_KEY = re.compile(r"^[A-Z][A-Z0-9_]*$")
+#: A UTF-8 sequence of two to four bytes (for telling UTF-8 text with one stray byte from Latin-1 text).
+_UTF8_MULTIBYTE = re.compile(rb"[\xc2-\xdf][\x80-\xbf]|[\xe0-\xef][\x80-\xbf]{2}|[\xf0-\xf4][\x80-\xbf]{3}")
 
 
 def _parse_rows(path, rows: list[str], ncol: int, first_line: int) -> np.ndarray:
@@ -66,11 +75,89 @@ def _parse_rows(path, rows: list[str], ncol: int, first_line: int) -> np.ndarray
     for k, row in enumerate(rows):  # find the culprit for the message
         for c in row.split("\t"):
             try:
-                float(c) if c.strip() else None
+                v = float(c) if c.strip() else 0.0
             except ValueError:
                 raise FileFormatError(path, f"line {first_line + k}: {c!r} is not a number") from None
+            if not np.isfinite(v):
+                raise FileFormatError(path, f"line {first_line + k}: {c.strip()!r} is not a finite number (a "
+                                            "missing marker is an empty cell or 0, 0, 0)")
     raise FileFormatError(path, f"lines {first_line}..{first_line + len(rows) - 1}: "
                                 "cannot parse the data rows as numbers")
+
+
+def _decode(path, raw: bytes) -> str:
+    """The file's text: UTF-8 (a byte-order mark is dropped), or Latin-1 when no byte of it is UTF-8.
+
+    A file that is UTF-8 in places and not in others (one Latin-1 byte among
+    UTF-8 labels) is refused with the line of the first undecodable byte:
+    read as Latin-1 it would turn every non-ASCII label into mojibake.
+    """
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise FileFormatError(path, "UTF-16 text (byte-order mark 0x" + raw[:2].hex() + "): QTM writes UTF-8; "
+                                    "save the export as UTF-8 and read it again")
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    if b"\x00" in raw:
+        line = raw[:raw.index(b"\x00")].count(b"\n") + 1
+        raise FileFormatError(path, f"line {line}: binary content (a NUL byte): not a QTM TSV export")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if _UTF8_MULTIBYTE.search(raw):
+            line = raw[:exc.start].count(b"\n") + 1
+            raise FileFormatError(path, f"line {line}: the byte 0x{raw[exc.start]:02x} is not UTF-8, but other "
+                                        "non-ASCII text of the file is: mixed encodings (a label edited in "
+                                        "another program?); save the file as UTF-8") from None
+    return raw.decode("latin-1")
+
+
+def _check_time_column(path, values, lead, rate, first_row_line) -> None:
+    """The Time column must advance by 1 / FREQUENCY per row (QTM writes it with 5 decimals)."""
+    t = values[:, lead.index("Time")]
+    if np.isnan(t).any():
+        k = int(np.flatnonzero(np.isnan(t))[0])
+        raise FileFormatError(path, f"line {first_row_line + k}: Time is empty; every row has its time")
+    if t.size < 2:
+        return
+    step = np.diff(t)
+    bad = ~(np.abs(step - 1.0 / rate) <= 0.005 / rate + 1.1e-5)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        span = (t[-1] - t[0]) / (t.size - 1)
+        implied = f"; the whole column implies {1.0 / span:.6g} Hz" if span > 0 else ""
+        raise FileFormatError(path, f"line {first_row_line + k + 1}: Time goes from {float(t[k])!r} to {float(t[k + 1])!r} s, "
+                                    f"a step of {step[k]:.6g} s, but FREQUENCY {rate:g} Hz means "
+                                    f"{1.0 / rate:.6g} s per frame{implied}: FREQUENCY contradicts the "
+                                    "Time column")
+
+
+def _check_frame_column(path, values, lead, first_row_line) -> int:
+    """The Frame column: whole numbers, one more per row; returns the first."""
+    f = values[:, lead.index("Frame")]
+    expect = f[0] + np.arange(f.size)
+    bad = ~np.isfinite(f) | (f != np.round(f)) | (f != expect)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        if k == 0:
+            raise FileFormatError(path, f"line {first_row_line}: Frame is {f[0]}; expected an integer")
+        raise FileFormatError(path, f"line {first_row_line + k}: Frame is {f[k]:g}; expected {expect[k]:g} "
+                                    "(one more than the row before: frames are consecutive)")
+    return int(f[0])
+
+
+def _check_cells(path, rows: list[str], values, ncol: int, first_row_line: int) -> None:
+    """NaN only from an empty cell, never from the text 'nan'; no infinity (an overflow such as 1e400)."""
+    bad = np.isinf(values)
+    for k in np.unique(np.flatnonzero(np.isnan(values).any(axis=1))):
+        cells = rows[k].split("\t")
+        for c in np.flatnonzero(np.isnan(values[k])):
+            if c < len(cells) and cells[c].strip():
+                bad[k, c] = True
+    if bad.any():
+        k, c = np.argwhere(bad)[0]
+        cell = rows[k].split("\t")[c]
+        raise FileFormatError(path, f"line {first_row_line + k}, column {c + 1}: {cell.strip()!r} is not a finite "
+                                    "number (a missing marker is an empty cell or 0, 0, 0)")
 
 
 def read_qtm_tsv(path) -> MarkerData:
@@ -98,10 +185,12 @@ def read_qtm_tsv(path) -> MarkerData:
     ------
     FileFormatError
         With the file, line number and problem: ``DATA_INCLUDED`` other than
-        3D (a 6D rigid-body or angle export), no ``FREQUENCY``, no
-        ``MARKER_NAMES``, ``NO_OF_MARKERS`` disagreeing with ``MARKER_NAMES``,
-        a row with a wrong number of columns or a non-number, or
-        ``NO_OF_FRAMES`` disagreeing with the rows.
+        3D (a 6D rigid-body or angle export), no ``FREQUENCY`` or one outside
+        1..100000 Hz or contradicting the Time column, no ``MARKER_NAMES`` or
+        a repeated or empty name, ``NO_OF_MARKERS`` disagreeing with
+        ``MARKER_NAMES``, a row with a wrong number of columns, a non-number
+        or a non-finite number, ``NO_OF_FRAMES`` disagreeing with the rows,
+        a Frame column that does not count up by one, mixed or UTF-16 text.
 
     Examples
     --------
@@ -113,13 +202,7 @@ def read_qtm_tsv(path) -> MarkerData:
     12.5
     """
     path = Path(path)
-    raw = path.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-    if "\x00" in text[:4096]:
-        raise FileFormatError(path, "binary content: not a QTM TSV export")
+    text = _decode(path, read_bytes(path))
     lines = text.splitlines()
     header: dict[str, list[str]] = {}
     header_line: dict[str, int] = {}
@@ -154,11 +237,15 @@ def read_qtm_tsv(path) -> MarkerData:
     if not rate > 0:
         raise FileFormatError(path, f"line {header_line['FREQUENCY']}: FREQUENCY is {rate}; "
                                     "expected a positive rate in Hz")
+    rate = check_frame_rate(path, f"line {header_line['FREQUENCY']}: FREQUENCY", rate)
     if "MARKER_NAMES" not in header:
         raise FileFormatError(path, "no MARKER_NAMES header line: not a 3D marker export")
     names = list(header["MARKER_NAMES"])
     while names and names[-1] == "":
         names.pop()
+    if not names:
+        raise FileFormatError(path, f"line {header_line['MARKER_NAMES']}: MARKER_NAMES lists no marker")
+    names = list(check_labels(path, names, f"line {header_line['MARKER_NAMES']}: MARKER_NAMES"))
     m = len(names)
 
     def _int(key):
@@ -227,6 +314,7 @@ def read_qtm_tsv(path) -> MarkerData:
             raise FileFormatError(path, f"line {first_row_line + k}: {nc} columns; "
                                         f"expected {ncol} ({' + '.join(lead + [f'3 x {m} markers'])})")
     values = _parse_rows(path, rows, ncol, first_row_line)
+    _check_cells(path, rows, values, ncol, first_row_line)
     n_frames_hdr = _int("NO_OF_FRAMES")
     if n_frames_hdr is not None and n_frames_hdr != n_rows:
         raise FileFormatError(path, f"line {header_line['NO_OF_FRAMES']}: NO_OF_FRAMES is "
@@ -234,10 +322,9 @@ def read_qtm_tsv(path) -> MarkerData:
                                     f"(lines {first_row_line}..{first_row_line + n_rows - 1})")
     first_frame = 1
     if "Frame" in lead and n_rows:
-        f0 = values[0, lead.index("Frame")]
-        if not np.isfinite(f0) or f0 != int(f0):
-            raise FileFormatError(path, f"line {first_row_line}: Frame is {f0}; expected an integer")
-        first_frame = int(f0)
+        first_frame = _check_frame_column(path, values, lead, first_row_line)
+    if "Time" in lead:
+        _check_time_column(path, values, lead, rate, first_row_line)
     xyz = values[:, n_lead:].reshape(n_rows, m, 3).transpose(1, 0, 2).copy()
     zero = (xyz == 0).all(axis=2)
     xyz[zero] = np.nan

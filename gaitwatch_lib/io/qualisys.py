@@ -34,6 +34,7 @@ from pathlib import Path
 
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.io.c3d import C3D_PROCESSORS, read_c3d
+from gaitwatch_lib.io.files import read_head, regular_file
 from gaitwatch_lib.io.markers import MarkerData
 from gaitwatch_lib.io.qtm_mat import read_qtm_mat
 from gaitwatch_lib.io.qtm_tsv import read_qtm_tsv
@@ -54,8 +55,14 @@ def marker_file_kind(path) -> str | None:
         signature at byte 0 of a ``.mat``; ``'c3d'``: a ``.c3d``, or byte 2
         0x50 with a processor type of :data:`~gaitwatch_lib.io.c3d.C3D_PROCESSORS`
         at the parameter block that byte 1 names; ``'qtm-tsv'``: a ``.tsv``
-        or ``.txt``, or text starting with ``NO_OF_FRAMES``, without NUL
-        bytes; None otherwise.
+        or ``.txt``, or text starting with ``NO_OF_FRAMES`` (after a UTF-8
+        byte-order mark, if any), without NUL bytes, or a ``.tsv``/``.txt``
+        in UTF-16 (which the reader refuses, saying so); None otherwise.
+
+    Raises
+    ------
+    FileNotFoundError, FileFormatError
+        No such file; not a regular file (:func:`~gaitwatch_lib.io.files.regular_file`).
 
     Notes
     -----
@@ -65,8 +72,7 @@ def marker_file_kind(path) -> str | None:
     :func:`~gaitwatch_lib.io.c3d.read_c3d`) checks the content.
     """
     path = Path(path)
-    with open(path, "rb") as fh:
-        head = fh.read(1024)
+    head = read_head(path, 1024)
     ext = path.suffix.lower()
     if head.startswith(b"MATLAB") or (ext == ".mat" and head[:8] == b"\x89HDF\r\n\x1a\n"):
         return "qtm-mat"
@@ -78,8 +84,11 @@ def marker_file_kind(path) -> str | None:
             proc = fh.read(1)
         if proc and proc[0] in C3D_PROCESSORS:
             return "c3d"
-    if (ext in (".tsv", ".txt") or head.startswith(b"NO_OF_FRAMES")) and b"\x00" not in head:
+    text = head[3:] if head.startswith(b"\xef\xbb\xbf") else head  # a UTF-8 byte-order mark
+    if (ext in (".tsv", ".txt") or text.startswith(b"NO_OF_FRAMES")) and b"\x00" not in head:
         return "qtm-tsv"
+    if ext in (".tsv", ".txt") and head[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        return "qtm-tsv"  # UTF-16 text: the reader says so
     return None
 
 
@@ -102,11 +111,11 @@ def read_markers(path) -> MarkerData:
     FileNotFoundError
         No such file.
     FileFormatError
-        For any other file, listing the supported kinds; or from the reader.
+        For what is not a regular file (a directory, FIFO or device, refused
+        before it is opened), for any other file, listing the supported
+        kinds; or from the reader.
     """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
+    path = regular_file(path)
     kind = marker_file_kind(path)
     if kind == "qtm-mat":
         return read_qtm_mat(path)

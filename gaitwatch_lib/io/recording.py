@@ -15,6 +15,8 @@ Channel 23 carries the three magnetometer axes multiplexed; see
 from __future__ import annotations
 
 import datetime as _dt
+import math
+import reprlib
 import struct
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -25,6 +27,7 @@ import scipy.io
 
 from gaitwatch_lib.atomic import atomic_path
 from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.io.files import read_bytes, read_head, regular_file
 
 N_CHANNELS = 23
 #: Sampling rates the device offers (Hz).
@@ -62,6 +65,35 @@ def _decode_time(b) -> _dt.datetime | None:
         return _dt.datetime(2000 + y, mo, d, h, mi, s)
     except ValueError:
         return None
+
+
+def check_header_time(b, path, name: str) -> tuple[int, ...]:
+    """A header date-time (second, minute, hour, unused, day, month, year - 2000), checked.
+
+    Day and month both 0 mean "no date" (what the device writes without a
+    clock, and :func:`make_header` without ``start``); otherwise the seven
+    bytes must be a real date and time, else FileFormatError naming the
+    file, the field and what is wrong (a date is never dropped silently).
+
+    Examples
+    --------
+    >>> check_header_time((7, 18, 18, 0, 5, 2, 14), None, "time_begin")
+    (7, 18, 18, 0, 5, 2, 14)
+    >>> try:
+    ...     check_header_time((0, 0, 0, 0, 5, 13, 14), "a.mat", "time_begin")
+    ... except FileFormatError as exc:
+    ...     print(exc)
+    a.mat: FileHeader.time_begin is day 5, month 13, year 2014, 00:00:00: not a date-time (month must be in 1..12)
+    """
+    s, mi, h, _unused, d, mo, y = (int(v) for v in b)
+    if d == 0 and mo == 0:
+        return tuple(int(v) for v in b)
+    try:
+        _dt.datetime(2000 + y, mo, d, h, mi, s)
+    except ValueError as exc:
+        raise FileFormatError(path, f"FileHeader.{name} is day {d}, month {mo}, year {2000 + y}, "
+                                    f"{h:02d}:{mi:02d}:{s:02d}: not a date-time ({exc})") from None
+    return tuple(int(v) for v in b)
 
 
 @dataclass(frozen=True)
@@ -293,18 +325,62 @@ def demultiplex_magnetometer(raw, spike_counts=(2000.0, 1000.0, 1000.0)) -> np.n
 # .mat files
 # --------------------------------------------------------------------------
 
-def _scalar(value, path, name):
+def _numbers(value, path, name) -> np.ndarray:
+    """A header field's values as a flat array of real numbers; FileFormatError for text, logical, complex."""
     a = np.asarray(value)
+    if a.dtype.kind in "USO":
+        text = _string(a) if a.dtype.kind in "US" else reprlib.repr(value)
+        raise FileFormatError(path, f"FileHeader.{name} is text {text!r}; expected a number")
+    if a.dtype.kind not in "iuf":
+        what = {"b": "a logical", "c": "complex"}.get(a.dtype.kind, f"of type {a.dtype}")
+        raise FileFormatError(path, f"FileHeader.{name} is {what} ({reprlib.repr(a.tolist())}); expected a number")
+    return a.reshape(-1)
+
+
+def _whole(value, path, name, lo: int, hi: int, what: str = "a whole number") -> int:
+    """One whole number in ``lo..hi`` (the range of the field's type in the lab's files)."""
+    a = _numbers(value, path, name)
     if a.size != 1:
         raise FileFormatError(path, f"FileHeader.{name} has {a.size} values; expected one")
-    return a.reshape(-1)[0].item()
+    v = a[0].item()
+    if not (isinstance(v, int) or (math.isfinite(v) and float(v).is_integer())) or not lo <= v <= hi:
+        raise FileFormatError(path, f"FileHeader.{name} is {v!r}; expected {what} in {lo}..{hi}")
+    return int(v)
 
 
 def _bytes_field(value, n, path, name):
-    a = np.asarray(value).reshape(-1)
+    a = _numbers(value, path, name)
     if a.size != n:
         raise FileFormatError(path, f"FileHeader.{name} has {a.size} bytes; expected {n}")
+    if not np.all(np.isfinite(a)) or np.any(a != np.round(a)) or np.any(a < 0) or np.any(a > 255):
+        raise FileFormatError(path, f"FileHeader.{name} is {a.tolist()}; expected {n} bytes (whole numbers 0..255)")
     return tuple(int(x) for x in a)
+
+
+def _counts(data: np.ndarray, path) -> np.ndarray:
+    """``data`` as int16 counts, refusing what a cast would alter (fractions, complex, out of range)."""
+    if data.dtype == np.int16:
+        return data
+    kind = data.dtype.kind
+    if kind not in "iuf":
+        what = {"b": "logical", "c": "complex", "U": "text", "S": "text", "O": "a cell or struct"}.get(
+            kind, str(data.dtype))
+        raise FileFormatError(path, f"data is {what} ({data.dtype}); expected int16 counts")
+    if kind == "f":
+        bad = ~np.isfinite(data)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise FileFormatError(path, f"data has {int(bad.sum())} non-finite values (the first, "
+                                        f"{data[r, c]}, at row {r + 1}, channel {c + 1}); expected int16 counts")
+        frac = data != np.round(data)
+        if frac.any():
+            r, c = np.argwhere(frac)[0]
+            raise FileFormatError(path, f"data is {data.dtype} with {int(frac.sum())} fractional values (the "
+                                        f"first, {data[r, c].item()!r}, at row {r + 1}, channel {c + 1}): not "
+                                        "int16 counts (physical units?); they are not rounded or cut here")
+    if data.size and (data.min() < -32768 or data.max() > 32767):
+        raise FileFormatError(path, f"data values outside int16 ({data.min()}..{data.max()})")
+    return data.astype(np.int16)
 
 
 def _string(value) -> str:
@@ -338,18 +414,23 @@ def _channel_names(value, n_channels, path) -> tuple[str, ...]:
 
 
 REQUIRED_HEADER_FIELDS = ("NChannels", "NSamples", "SampFreq")
+#: Largest sampling rate a header can hold (``SampFreq`` is a 16-bit unsigned number of Hz).
+MAX_RATE_HZ = 65535
 
 
 def load_mat_variables(path) -> dict:
     """The variables of a MATLAB v5 file (scipy), without scipy's ``__header__`` entries.
 
-    Raises FileFormatError naming the file for content that is not a v5 MAT file.
+    Raises FileFormatError naming the file for content that is not a v5 MAT
+    file, and for what is not a regular file (:func:`~gaitwatch_lib.io.files.regular_file`).
     """
-    path = Path(path)
+    path = regular_file(path)
     try:
         mat = scipy.io.loadmat(path, squeeze_me=False, struct_as_record=True, mat_dtype=False)
     except FileNotFoundError:
         raise
+    except MemoryError:
+        raise FileFormatError(path, "a variable of this MAT file does not fit in memory") from None
     except Exception as exc:  # scipy raises several types for non-MAT content
         raise FileFormatError(path, f"not a MATLAB v5 .mat file ({exc})") from None
     return {k: v for k, v in mat.items() if not k.startswith("__")}
@@ -370,9 +451,16 @@ def read_gaitwatch_mat(path) -> GaitWatchRecording:
     Raises
     ------
     FileFormatError
-        Not a MATLAB file, no ``data`` or ``FileHeader`` variable, ``data`` not
-        n x NChannels, ``NSamples`` disagreeing with the data, or a sampling
-        rate of 0 or not positive.
+        Naming the file and the field: not a regular file or not a MATLAB
+        file; no ``data`` or ``FileHeader`` variable; a header field that is
+        text, logical, complex, fractional where a whole number is stored or
+        outside its type's range; ``NChannels`` other than 23 (not a
+        GaitWatch recording) or disagreeing with ``data``; ``NSamples``
+        disagreeing with the data; ``SampFreq`` not a whole number of Hz in
+        1..65535 (NaN, inf, 1e-9, text, 0 are refused); a ``time_begin`` or
+        ``time_end`` that is no date-time (:func:`check_header_time`);
+        ``data`` that int16 cannot hold unaltered (fractional, complex,
+        non-finite or out-of-range values: nothing is rounded or cut).
     """
     path = Path(path)
     mat = load_mat_variables(path)
@@ -393,43 +481,45 @@ def read_gaitwatch_mat(path) -> GaitWatchRecording:
     def get(name, default=None):
         return fh[name] if name in names else default
 
-    n_channels = int(_scalar(get("NChannels"), path, "NChannels"))
-    fs = _scalar(get("SampFreq"), path, "SampFreq")
-    if not fs or fs <= 0:
-        raise FileFormatError(path, f"FileHeader.SampFreq is {fs}; expected a rate in Hz "
-                                    f"(the device offers {DEVICE_RATES_HZ})")
-    n_values = int(_scalar(get("NSamples"), path, "NSamples"))
+    def whole(name, default, bits):
+        return _whole(get(name, default), path, name, 0, 2 ** bits - 1)
+
+    n_channels = _whole(get("NChannels"), path, "NChannels", 1, 2 ** 16 - 1)
+    fs = _whole(get("SampFreq"), path, "SampFreq", 1, MAX_RATE_HZ,
+                f"a sampling rate in whole Hz (the device offers {', '.join(map(str, DEVICE_RATES_HZ))})")
+    n_values = whole("NSamples", None, 32)
     data = np.asarray(mat["data"])
     if data.ndim != 2 or data.shape[1] != n_channels:
         raise FileFormatError(path, f"data has shape {data.shape}; FileHeader.NChannels says "
                                     f"{n_channels} columns")
+    if n_channels != N_CHANNELS:
+        raise FileFormatError(path, f"FileHeader.NChannels says {n_channels} channels and data has "
+                                    f"{data.shape[1]} columns: not a GaitWatch recording, which has "
+                                    f"{N_CHANNELS} channels (manual tables 2.1-2.3)")
     if n_values != data.size:
         raise FileFormatError(
             path, f"FileHeader.NSamples is {n_values} values ({n_values / n_channels:g} rows of "
                   f"{n_channels}); data has {data.shape[0]} rows ({data.size} values)")
-    if data.dtype != np.int16:
-        if data.dtype.kind == "f" and not np.all(np.isfinite(data)):
-            raise FileFormatError(path, "data has non-finite values; expected int16 counts")
-        if data.size and (data.min() < -32768 or data.max() > 32767):
-            raise FileFormatError(path, f"data values outside int16 ({data.min()}..{data.max()})")
-        data = data.astype(np.int16)
+    data = _counts(data, path)
     header = GaitWatchHeader(
-        fs_hz=int(fs) if float(fs).is_integer() else fs,
+        fs_hz=fs,
         n_channels=n_channels,
         n_values=n_values,
-        time_begin=_bytes_field(get("time_begin", np.zeros(7)), 7, path, "time_begin"),
-        time_end=_bytes_field(get("time_end", np.zeros(7)), 7, path, "time_end"),
-        file_number=int(_scalar(get("FileNumber", 0), path, "FileNumber")),
+        time_begin=check_header_time(_bytes_field(get("time_begin", np.zeros(7)), 7, path, "time_begin"),
+                                     path, "time_begin"),
+        time_end=check_header_time(_bytes_field(get("time_end", np.zeros(7)), 7, path, "time_end"),
+                                   path, "time_end"),
+        file_number=whole("FileNumber", 0, 16),
         file_prefix=_string(get("Fileprefix", "")),
         channel_names=_channel_names(get("ChannelNames"), n_channels, path)
         if "ChannelNames" in names else tuple(f"ch{k + 1}" for k in range(n_channels)),
-        length=int(_scalar(get("length", SD_BLOCK_BYTES), path, "length")),
-        version=int(_scalar(get("version", 0), path, "version")),
-        first_block=int(_scalar(get("firstBlock", 0), path, "firstBlock")),
-        last_block=int(_scalar(get("lastBlock", 0), path, "lastBlock")),
-        trig_int=int(_scalar(get("TrigInt", 0), path, "TrigInt")),
-        trig_dur=int(_scalar(get("TrigDur", 0), path, "TrigDur")),
-        rec_mode=int(_scalar(get("RecMode", 0), path, "RecMode")),
+        length=whole("length", SD_BLOCK_BYTES, 16),
+        version=whole("version", 0, 16),
+        first_block=whole("firstBlock", 0, 32),
+        last_block=whole("lastBlock", 0, 32),
+        trig_int=whole("TrigInt", 0, 16),
+        trig_dur=whole("TrigDur", 0, 16),
+        rec_mode=whole("RecMode", 0, 8),
         mag_set=_bytes_field(get("Mag_set", np.zeros(4)), 4, path, "Mag_set"),
         acc_set=_bytes_field(get("ACC_set", np.zeros(4)), 4, path, "ACC_set"),
         imu_set=_bytes_field(get("IMU_set", np.zeros(4)), 4, path, "IMU_set"),
@@ -520,30 +610,44 @@ def write_sd_dump(recording: GaitWatchRecording, path, overwrite: bool = False) 
     return Path(path)
 
 
+def _sd_text(raw: bytes, path, name: str) -> str:
+    """A NUL-padded ASCII field of the SD header block; FileFormatError for other bytes."""
+    b = raw.replace(b"\x00", b"")
+    try:
+        return b.decode("ascii")
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(path, f"header {name} holds the byte 0x{b[exc.start]:02x}, which is not "
+                                    f"ASCII ({raw!r}): a corrupt header block?") from None
+
+
 def read_sd_dump(path) -> GaitWatchRecording:
     """Read a raw SD-card dump (header block + data blocks) into a recording.
 
     Raises
     ------
     FileFormatError
-        Shorter than one header block, an implausible header (channel count,
-        sampling rate), or fewer data blocks than ``NSamples`` needs (truncated).
+        Not a regular file, shorter than one header block, a header that is
+        not a GaitWatch one (``NChannels`` other than 23), a ``SampFreq`` of
+        0, a date-time that is no date (:func:`check_header_time`), a name
+        that is not ASCII, or fewer data blocks than ``NSamples`` needs
+        (truncated).
     """
     path = Path(path)
-    raw = path.read_bytes()
+    raw = read_bytes(path)
     if len(raw) < SD_BLOCK_BYTES:
         raise FileFormatError(path, f"{len(raw)} bytes: shorter than the 512-byte header block")
     f = _SD_HEADER.unpack_from(raw, 0)
     (length, version, n_channels, tb, te, n_values, first, last, number, prefix,
      trig_int, trig_dur, fs, rec_mode, mag_set, acc_set, imu_set) = f
-    if n_channels == 0 or 62 + 10 * n_channels > SD_BLOCK_BYTES:
-        raise FileFormatError(path, f"header NChannels is {n_channels}: not a GaitWatch SD dump")
+    if n_channels != N_CHANNELS:
+        raise FileFormatError(path, f"header NChannels is {n_channels}: not a GaitWatch SD dump "
+                                    f"(a GaitWatch recording has {N_CHANNELS} channels)")
     if fs == 0:
         raise FileFormatError(path, "header SampFreq is 0")
     if n_values % n_channels:
         raise FileFormatError(path, f"header NSamples {n_values} is not a multiple of "
                                     f"NChannels {n_channels}")
-    names = tuple(raw[62 + 10 * k: 72 + 10 * k].replace(b"\x00", b"").decode("ascii", "replace").rstrip()
+    names = tuple(_sd_text(raw[62 + 10 * k: 72 + 10 * k], path, f"ChannelNames[{k}]").rstrip()
                   for k in range(n_channels))
     need = -(-n_values // SD_VALUES_PER_BLOCK)
     have = (len(raw) - SD_BLOCK_BYTES) // SD_BLOCK_BYTES
@@ -552,8 +656,10 @@ def read_sd_dump(path) -> GaitWatchRecording:
                                     f"the file has {have} complete blocks")
     values = np.frombuffer(raw, dtype="<i2", count=n_values, offset=SD_BLOCK_BYTES)
     header = GaitWatchHeader(
-        fs_hz=fs, n_channels=n_channels, n_values=n_values, time_begin=tuple(tb), time_end=tuple(te),
-        file_number=number, file_prefix=prefix.replace(b"\x00", b"").decode("ascii", "replace"),
+        fs_hz=fs, n_channels=n_channels, n_values=n_values,
+        time_begin=check_header_time(tuple(tb), path, "time_begin"),
+        time_end=check_header_time(tuple(te), path, "time_end"),
+        file_number=number, file_prefix=_sd_text(prefix, path, "Fileprefix"),
         channel_names=names, length=length, version=version, first_block=first, last_block=last,
         trig_int=trig_int, trig_dur=trig_dur, rec_mode=rec_mode, mag_set=tuple(mag_set),
         acc_set=tuple(acc_set), imu_set=tuple(imu_set), file_name=path.name)
@@ -561,14 +667,66 @@ def read_sd_dump(path) -> GaitWatchRecording:
                               path=path)
 
 
+def _looks_like(head: bytes) -> str:
+    """What a file that is no GaitWatch recording seems to be, for the message ('' when unknown)."""
+    text = head[3:] if head.startswith(b"\xef\xbb\xbf") else head
+    if text.startswith(b"NO_OF_FRAMES") or b"\nMARKER_NAMES\t" in text:
+        return " (it looks like a QTM TSV export: a marker file, see gaitwatch inspect)"
+    if len(head) >= 2 and head[1] == 0x50 and head[0] >= 2:
+        return " (it looks like a C3D file: a marker file, see gaitwatch inspect)"
+    if head.startswith(b"\x89HDF"):
+        return " (an HDF5 file: a MATLAB v7.3 file? GaitWatch recordings are MATLAB v5)"
+    if head[:2] in (b"\xff\xfe", b"\xfe\xff") or head.lstrip()[:1] in (b"{", b"<", b"#"):
+        return " (it looks like a text file)"
+    return ""
+
+
 def read_recording(path) -> GaitWatchRecording:
-    """Read a GaitWatch recording, ``.mat`` or SD dump (anything else)."""
+    """Read a GaitWatch recording: a ``.mat`` file or an SD-card dump, told apart by content.
+
+    Parameters
+    ----------
+    path : str or Path
+        A MATLAB v5 file (text header ``MATLAB``) with ``data`` and
+        ``FileHeader`` (:func:`read_gaitwatch_mat`), or an SD-card dump
+        whose 512-byte header block says 23 channels at byte 5
+        (:func:`read_sd_dump`).
+
+    Returns
+    -------
+    GaitWatchRecording
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    FileFormatError
+        Not a regular file (a directory, FIFO or device is refused before it
+        is opened), or neither kind of recording: the message says "not a
+        GaitWatch recording", names the file and, where it can tell, what the
+        file looks like instead (a marker file, text); or from the reader.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "notes.txt")
+    >>> _ = open(p, "w").write("NO_OF_FRAMES" + chr(9) + "3" + chr(10))
+    >>> try:
+    ...     read_recording(p)
+    ... except FileFormatError as exc:
+    ...     print(str(exc).split(": ", 1)[1][:60])
+    not a GaitWatch recording: neither a MATLAB .mat file nor an
+    """
     path = Path(path)
-    with open(path, "rb") as fh:
-        magic = fh.read(6)
-    if magic.startswith(b"MATLAB"):
+    head = read_head(path, SD_BLOCK_BYTES)
+    if head.startswith(b"MATLAB"):
         return read_gaitwatch_mat(path)
-    return read_sd_dump(path)
+    if len(head) >= 5 and head[4] == N_CHANNELS:
+        return read_sd_dump(path)
+    found = f"byte 5 is {head[4]}" if len(head) >= 5 else f"the file has {len(head)} bytes"
+    raise FileFormatError(path, "not a GaitWatch recording: neither a MATLAB .mat file nor an SD-card dump "
+                                f"(whose header block says {N_CHANNELS} channels at byte 5; {found})"
+                                + _looks_like(head))
 
 
 def header_table(rec: GaitWatchRecording):

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from gaitwatch_lib.errors import FileFormatError
+from gaitwatch_lib.io.files import read_bytes, regular_file
 
 #: The ``format`` entry of every truth document.
 TRUTH_FORMAT = "gaitwatch-simulation-truth"
@@ -27,13 +28,18 @@ def load_truth(path) -> dict:
     Raises
     ------
     FileFormatError
-        If the document's ``format`` is not :data:`TRUTH_FORMAT`.
+        Not a regular file, not valid TOML, a ``format`` other than
+        :data:`TRUTH_FORMAT`, or no ``arrays`` file name.
     """
     path = Path(path)
-    with open(path, "rb") as fh:
-        doc = tomllib.load(fh)
+    try:
+        doc = tomllib.loads(read_bytes(path).decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise FileFormatError(path, f"not valid TOML: {exc}") from None
     if doc.get("format") != TRUTH_FORMAT:
         raise FileFormatError(path, f"format is {doc.get('format')!r}; expected {TRUTH_FORMAT!r}")
-    with np.load(path.parent / doc["arrays"]) as z:
+    if not isinstance(doc.get("arrays"), str):
+        raise FileFormatError(path, f"arrays is {doc.get('arrays')!r}; expected the name of the .npz file")
+    with np.load(regular_file(path.parent / doc["arrays"])) as z:
         doc["arrays"] = {k: z[k] for k in z.files}
     return doc
