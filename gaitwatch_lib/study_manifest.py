@@ -52,6 +52,14 @@ A TOML document::
 is what the lab would use; a simulated study's device has its own true
 constants, written to its truth folder.
 
+:func:`load_study` checks the whole manifest when it loads, so that a study
+that cannot run stops before its first report: only the keys above (a
+misspelt one is refused, not ignored), each array written ``[[...]]`` (a
+``[trials]`` table is refused by name), at least one trial, every file named
+a regular file, and the device profile (loaded and checked: a missing or
+non-numeric constant is found here). Every message names the manifest, the
+entry and the key.
+
 Ground truth
 ------------
 The ``truth`` entries exist only in simulated studies. They hold what the
@@ -73,14 +81,16 @@ Examples
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.atomic import write_text_atomic
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.device.profile import default_profile, load_profile
+from gaitwatch_lib.device.profile import array_of_tables, default_profile, load_profile
+from gaitwatch_lib.io.files import read_bytes, regular_file
+from gaitwatch_lib.io.toml_out import toml_string
 
 STUDY_FORMAT = "gaitwatch-study"
 STUDY_FORMAT_VERSION = 1
@@ -236,6 +246,17 @@ class Study:
 # Reading
 # --------------------------------------------------------------------------
 
+#: The keys a manifest may hold, per table (a misspelt key is refused, not ignored).
+KEYS = {
+    "manifest": ("format", "format_version", "name", "device_profile", "description", "simulation",
+                 "subjects", "recordings", "trials"),
+    "simulation": ("seed", "generator", "noise_scale"),
+    "subjects": ("id", "height_m", "thigh_length_m", "shank_length_m", "notes"),
+    "recordings": ("id", "chapter", "manoeuvre", "unit", "sensor", "axis", "gaitwatch", "truth", "notes"),
+    "trials": ("id", "subject", "experiment", "gaitwatch", "qualisys", "qualisys_tsv", "truth", "notes"),
+}
+
+
 def _str(entry: dict, key: str, path, where: str, required: bool = True, default: str = "") -> str:
     if key not in entry:
         if required:
@@ -247,6 +268,14 @@ def _str(entry: dict, key: str, path, where: str, required: bool = True, default
     return v
 
 
+def _known_keys(entry: dict, table: str, path, where: str) -> None:
+    unknown = [k for k in entry if k not in KEYS[table]]
+    if unknown:
+        raise FileFormatError(path, f"{where}: unknown key {unknown[0]!r}; the keys of "
+                                    f"{'the manifest' if table == 'manifest' else repr(table)} are "
+                                    f"{list(KEYS[table])}")
+
+
 def _file(entry: dict, key: str, path: Path, root: Path, where: str, required: bool = True):
     rel = _str(entry, key, path, where, required=required, default="")
     if not rel:
@@ -256,8 +285,12 @@ def _file(entry: dict, key: str, path: Path, root: Path, where: str, required: b
     p = Path(rel).expanduser()
     p = p if p.is_absolute() else (root / p)
     p = p.resolve()
-    if not p.is_file():
-        raise FileFormatError(path, f"{where}: {key} = {rel!r}: file {p} does not exist")
+    try:
+        regular_file(p)
+    except FileNotFoundError:
+        raise FileFormatError(path, f"{where}: {key} = {rel!r}: file {p} does not exist") from None
+    except FileFormatError as exc:
+        raise FileFormatError(path, f"{where}: {key} = {rel!r}: {exc}") from None
     return p
 
 
@@ -265,12 +298,10 @@ def _opt_float(entry: dict, key: str, path, where: str):
     if key not in entry:
         return None
     try:
-        x = float(entry[key])
-    except (TypeError, ValueError):
-        raise FileFormatError(path, f"{where}: {key} = {entry[key]!r} is not a number") from None
-    if not math.isfinite(x) or x <= 0:
-        raise FileFormatError(path, f"{where}: {key} = {x!r} must be a positive length")
-    return x
+        return _checks.positive(key, entry[key])
+    except ValueError:
+        raise FileFormatError(path, f"{where}: {key} = {entry[key]!r} must be a positive length "
+                                    "(a number, in metres)") from None
 
 
 def _unique(items, path, what: str):
@@ -286,22 +317,60 @@ def _entry_name(kind: str, i: int, entry: dict) -> str:
     return f"{kind}[{i}]" + (f" (id {ident!r})" if isinstance(ident, str) else "")
 
 
+def _simulation(s, path) -> SimulationInfo:
+    if not isinstance(s, dict):
+        raise FileFormatError(path, f"simulation is {s!r}; expected a table [simulation]")
+    _known_keys(s, "simulation", path, "[simulation]")
+    for key in ("seed", "generator"):
+        if key not in s:
+            raise FileFormatError(path, f"[simulation]: missing key {key!r}")
+    try:
+        seed = _checks.integer("seed", s["seed"], minimum=0)
+        noise = _checks.nonnegative("noise_scale", s.get("noise_scale", 1.0))
+    except ValueError as exc:
+        raise FileFormatError(path, f"[simulation]: {exc}") from None
+    return SimulationInfo(seed=seed, generator=_str(s, "generator", path, "[simulation]"), noise_scale=noise)
+
+
+def _checked_profile(prof: Path, rel, path) -> None:
+    """Load the study's device profile now, so that a bad constant stops the study before any report."""
+    try:
+        load_profile(prof)
+    except FileFormatError as exc:
+        raise FileFormatError(path, f"device_profile = {rel!r}: {exc}") from None
+
+
 def parse_study(doc: dict, path) -> Study:
-    """Build a :class:`Study` from a parsed manifest; ``path`` is the manifest file."""
+    """Build a :class:`Study` from a parsed manifest; ``path`` is the manifest file.
+
+    Every entry is checked here, so that a study that cannot run is refused
+    when it is loaded, not after its reports were built: the keys and their
+    types, the ``[[...]]`` arrays of tables, at least one trial, every file
+    named (a regular file; a FIFO or a directory is refused), and the device
+    profile (loaded with :func:`~gaitwatch_lib.device.profile.load_profile`,
+    which checks every constant). The message names the manifest, the entry
+    and the key.
+    """
     path = Path(path).resolve()
     root = path.parent
     if doc.get("format") != STUDY_FORMAT:
         raise FileFormatError(path, f"format is {doc.get('format')!r}; expected {STUDY_FORMAT!r}")
-    if doc.get("format_version") != STUDY_FORMAT_VERSION:
-        raise FileFormatError(path, f"format_version is {doc.get('format_version')!r}; this "
-                                    f"library reads {STUDY_FORMAT_VERSION}")
+    ver = doc.get("format_version")
+    if type(ver) is not int or ver != STUDY_FORMAT_VERSION:
+        raise FileFormatError(path, f"format_version is {ver!r}; this library reads {STUDY_FORMAT_VERSION}")
+    _known_keys(doc, "manifest", path, "manifest")
     name = _str(doc, "name", path, "manifest")
     prof = _str(doc, "device_profile", path, "manifest")
     if prof != "default":
+        rel = prof
         prof = _file(doc, "device_profile", path, root, "manifest")
+        _checked_profile(prof, rel, path)
+    subject_entries, recording_entries, trial_entries = (array_of_tables(doc, k, path)
+                                                         for k in ("subjects", "recordings", "trials"))
     subjects = []
-    for i, e in enumerate(doc.get("subjects", [])):
+    for i, e in enumerate(subject_entries):
         where = _entry_name("subjects", i, e)
+        _known_keys(e, "subjects", path, where)
         subjects.append(Subject(
             id=_str(e, "id", path, where),
             height_m=_opt_float(e, "height_m", path, where),
@@ -311,8 +380,9 @@ def parse_study(doc: dict, path) -> Study:
     _unique(subjects, path, "subject")
     subject_ids = {s.id for s in subjects}
     recordings = []
-    for i, e in enumerate(doc.get("recordings", [])):
+    for i, e in enumerate(recording_entries):
         where = _entry_name("recordings", i, e)
+        _known_keys(e, "recordings", path, where)
         chapter = _str(e, "chapter", path, where)
         if chapter not in CHAPTERS:
             raise FileFormatError(path, f"{where}: chapter {chapter!r} not one of {CHAPTERS}")
@@ -327,9 +397,13 @@ def parse_study(doc: dict, path) -> Study:
             truth=_file(e, "truth", path, root, where, required=False),
             notes=_str(e, "notes", path, where, required=False)))
     _unique(recordings, path, "recording")
+    if not trial_entries:
+        raise FileFormatError(path, "no [[trials]]: a study needs at least one validation trial (manual "
+                                    f"chapter 5; the manifest has {len(recordings)} manoeuvre recordings)")
     trials = []
-    for i, e in enumerate(doc.get("trials", [])):
+    for i, e in enumerate(trial_entries):
         where = _entry_name("trials", i, e)
+        _known_keys(e, "trials", path, where)
         exp = _str(e, "experiment", path, where)
         if exp not in EXPERIMENTS:
             raise FileFormatError(path, f"{where}: experiment {exp!r} is not one of {EXPERIMENTS}")
@@ -345,16 +419,7 @@ def parse_study(doc: dict, path) -> Study:
             truth=_file(e, "truth", path, root, where, required=False),
             notes=_str(e, "notes", path, where, required=False)))
     _unique(trials, path, "trial")
-    sim = None
-    if "simulation" in doc:
-        s = doc["simulation"]
-        try:
-            sim = SimulationInfo(seed=int(s["seed"]), generator=str(s["generator"]),
-                                 noise_scale=float(s.get("noise_scale", 1.0)))
-        except KeyError as exc:
-            raise FileFormatError(path, f"[simulation]: missing key {exc.args[0]!r}") from None
-        except (TypeError, ValueError) as exc:
-            raise FileFormatError(path, f"[simulation]: {exc}") from None
+    sim = _simulation(doc["simulation"], path) if "simulation" in doc else None
     return Study(name=name, root=root, device_profile=prof, subjects=tuple(subjects),
                  recordings=tuple(recordings), trials=tuple(trials), simulation=sim,
                  description=_str(doc, "description", path, "manifest", required=False), path=path)
@@ -378,19 +443,25 @@ def load_study(path) -> Study:
     FileNotFoundError
         No manifest at ``path``.
     FileFormatError
-        Not valid TOML, wrong ``format``, a missing key, an unknown
-        experiment, chapter or sensor (the message lists the allowed ones), a
-        file that does not exist, or a duplicate id. The message names the
-        manifest, the entry (e.g. ``trials[2] (id 'S01_jumping_1')``) and the key.
+        Not a regular file, not UTF-8, not valid TOML, wrong ``format``, a
+        missing or unknown key, ``[trials]`` (a table) instead of
+        ``[[trials]]``, no trial, an unknown experiment, chapter or sensor
+        (the message lists the allowed ones), a file that does not exist or
+        is not a regular file, a device profile that does not load, or a
+        duplicate id. The message names the manifest, the entry (e.g.
+        ``trials[2] (id 'S01_jumping_1')``) and the key.
     """
     path = Path(path)
     if path.is_dir():
         path = path / "study.toml"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no study manifest there")
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
+        raw = read_bytes(path)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no study manifest there") from None
+    try:
+        doc = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(path, f"not UTF-8 text ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise FileFormatError(path, f"not valid TOML: {exc}") from None
     return parse_study(doc, path)
@@ -401,8 +472,7 @@ def load_study(path) -> Study:
 # --------------------------------------------------------------------------
 
 def _q(s) -> str:
-    s = str(s)
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    return toml_string(str(s))
 
 
 def _rel(p, root: Path, base: Path | None = None) -> str:

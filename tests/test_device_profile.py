@@ -107,3 +107,25 @@ def test_saturation_is_flagged(profile):
 def test_ellipsoid_inverse(profile):
     v = np.random.default_rng(1).normal(size=(50, 3))
     assert apply_ellipsoid(counts_from_ellipsoid(v, profile.trunk_acc), profile.trunk_acc) == pytest.approx(v)
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ("y = { k = -5.84, b = 11591.0 }\n", "", "calibration.gyro.left_shank.y is missing: channel 7"),
+    ("k = -5.84", 'k = "-5.84"', "calibration.gyro.left_shank.y.k: '-5.84' is not a finite number"),
+    ("k = -5.84", "k = true", "calibration.gyro.left_shank.y.k: True is not a finite number"),
+    ("k = -5.84", "k = nan", "calibration.gyro.left_shank.y.k: nan is not a finite number"),
+    ("k = -5.84, b = 11591.0", "k = -5.84", "calibration.gyro.left_shank.y: missing key 'b'"),
+    ("b = [-23.69, -6.95, 22.85]", 'b = [-23.69, -6.95, "x"]', r"calibration.trunk_acc.b\[2\]: 'x'"),
+    ("leg_gyro_dps = 500.0", "leg_gyro_dps = -500.0", "ranges.leg_gyro_dps is -500.0"),
+    ('calibration_date = "2013-12-10"', 'calibration_date = "2013-13-10"', "calibration_date is '2013-13-10'"),
+    ("channel = 2\n", "channel = 2.5\n", r"channels\[1\].channel must be an integer in 1 ... 23"),
+    ('axis = "z"', 'axis = "Z"', r"channels\[1\]: axis 'Z' not one of"),
+    ("sense = -1", "sense = 2", r"channels\[0\]: sense 2 must be \+1 or -1"),
+])
+def test_every_constant_is_checked_when_the_profile_loads(tmp_path, old, new, words):
+    text = default_profile().path.read_text()
+    assert old in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(old, new, 1))
+    with pytest.raises(FileFormatError, match=f"bad.toml: {words}"):
+        load_profile(bad)

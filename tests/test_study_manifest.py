@@ -89,6 +89,14 @@ def test_write_then_load_round_trip(tmp_path):
     (('chapter = "calibration"', 'chapter = "ch3"'), ["recordings[0]", "chapter 'ch3'", "axes"]),
     (('subject = "P1"', 'subject = "P2"'), ["trials[0]", "subject 'P2'"]),
     (('qualisys = "q/a.mat"\n', ''), ["trials[0] (id 'T1')", "missing key 'qualisys'"]),
+    # the structure and the types, checked when the manifest loads
+    (("[[trials]]", "[trials]"), ["trials is a table ([trials])", "[[trials]] (double brackets)"]),
+    (("[[subjects]]", "[subjects]"), ["subjects is a table ([subjects])"]),
+    (('qualisys = "q/a.mat"', 'qualisys = "q/a.mat"\nqualisys_tvs = "q/a.tsv"'),
+     ["trials[0] (id 'T1')", "unknown key 'qualisys_tvs'", "qualisys_tsv"]),
+    (("height_m = 1.8", 'height_m = "1.8"'), ["subjects[0] (id 'P1')", "height_m = '1.8'"]),
+    (("height_m = 1.8", "height_m = true"), ["height_m = True"]),
+    (("format_version = 1", "format_version = true"), ["format_version is True"]),
 ])
 def test_errors_name_manifest_entry_and_key(tmp_path, edit, words):
     _files(tmp_path, "m/g1.mat", "gw/a.mat", "q/a.mat")
@@ -130,3 +138,33 @@ def test_the_default_study_is_complete():
     assert {r.chapter for r in s.recordings} == {"axes", "calibration"}
     assert any(t.qualisys_tsv is not None for t in s.trials)
     assert all(t.truth is not None and t.truth.is_file() for t in s.trials)
+
+
+def test_a_study_without_trials_is_refused(tmp_path):
+    _files(tmp_path, "m/g1.mat", "gw/a.mat", "q/a.mat")
+    (tmp_path / "study.toml").write_text(MANIFEST[:MANIFEST.index("[[trials]]")])
+    with pytest.raises(FileFormatError, match=r"no \[\[trials\]\]: a study needs at least one validation trial"):
+        load_study(tmp_path / "study.toml")
+
+
+def test_the_device_profile_is_checked_when_the_manifest_loads(tmp_path):
+    _files(tmp_path, "m/g1.mat", "gw/a.mat", "q/a.mat")
+    shipped = (Path(__file__).parents[1] / "gaitwatch_lib" / "profiles" / "gaitwatch_2013-12-10.toml").read_text()
+    (tmp_path / "device.toml").write_text(shipped.replace("k = -5.84", 'k = "-5.84"'))
+    (tmp_path / "study.toml").write_text(MANIFEST.replace('"default"', '"device.toml"'))
+    with pytest.raises(FileFormatError) as exc:
+        load_study(tmp_path / "study.toml")
+    msg = str(exc.value)
+    assert "study.toml: device_profile = 'device.toml'" in msg and "calibration.gyro.left_shank.y.k" in msg
+    (tmp_path / "device.toml").write_text(shipped)
+    assert load_study(tmp_path / "study.toml").profile().gyro["left_shank"]["y"].k == -5.84
+
+
+def test_named_files_must_be_regular_files(tmp_path):
+    _files(tmp_path, "m/g1.mat", "q/a.mat")
+    (tmp_path / "gw" / "a.mat").mkdir(parents=True)
+    (tmp_path / "study.toml").write_text(MANIFEST)
+    with pytest.raises(FileFormatError, match=r"trials\[0\] \(id 'T1'\): gaitwatch = 'gw/a.mat': .* is a directory"):
+        load_study(tmp_path / "study.toml")
+    with pytest.raises(FileFormatError, match="character device"):
+        load_study("/dev/zero")

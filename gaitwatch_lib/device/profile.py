@@ -18,6 +18,7 @@ and (trunk) magnetometer in Gauss, in the body frame of
 
 from __future__ import annotations
 
+import datetime as _dt
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -27,10 +28,13 @@ from typing import Mapping
 
 import numpy as np
 
+from gaitwatch_lib import _checks
 from gaitwatch_lib.atomic import write_text_atomic
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.paths import PROFILES_DIR
-from gaitwatch_lib.io.recording import GaitWatchRecording, MAG_CHANNEL, demultiplex_magnetometer
+from gaitwatch_lib.io.files import read_bytes
+from gaitwatch_lib.io.recording import GaitWatchRecording, MAG_CHANNEL, N_CHANNELS, demultiplex_magnetometer
+from gaitwatch_lib.io.toml_out import toml_comment_lines, toml_key, toml_string
 
 PROFILE_FORMAT = "gaitwatch-device-profile"
 PROFILE_FORMAT_VERSION = 1
@@ -156,86 +160,205 @@ def _need(d: dict, key: str, path, where: str):
     return d[key]
 
 
+def _table(v, path, where: str) -> dict:
+    if not isinstance(v, dict):
+        raise FileFormatError(path, f"{where} is {v!r}; expected a table")
+    return v
+
+
+def array_of_tables(doc: dict, key: str, path) -> list:
+    """The entries ``[[key]]`` of a TOML document (none when absent); FileFormatError for anything else.
+
+    A ``[key]`` table (single brackets: one table, not a list of them) is
+    refused by name, as is an array of other values.
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> len(array_of_tables(tomllib.loads("[[trials]]\\nid = 'a'\\n[[trials]]\\nid = 'b'"), "trials", "s.toml"))
+    2
+    >>> try:
+    ...     array_of_tables(tomllib.loads("[trials]\\nid = 'a'"), "trials", "s.toml")
+    ... except FileFormatError as exc:
+    ...     print(exc)
+    s.toml: trials is a table ([trials]); expected an array of tables: write [[trials]] (double brackets) before each entry
+    """
+    v = doc.get(key, [])
+    if isinstance(v, dict):
+        raise FileFormatError(path, f"{key} is a table ([{key}]); expected an array of tables: write "
+                                    f"[[{key}]] (double brackets) before each entry")
+    if not isinstance(v, list) or not all(isinstance(e, dict) for e in v):
+        raise FileFormatError(path, f"{key} is {v!r}; expected an array of tables ([[{key}]])")
+    return v
+
+
+def _text(d: dict, key: str, path, where: str, default=None) -> str:
+    v = _need(d, key, path, where) if default is None else d.get(key, default)
+    if not isinstance(v, str):
+        raise FileFormatError(path, f"{where}.{key} is {v!r}; expected a string")
+    return v
+
+
 def _float(v, path, where) -> float:
+    """A finite number of the document (TOML integer or float); a string, boolean or table is refused."""
     try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise FileFormatError(path, f"{where}: {v!r} is not a number") from None
-    if not math.isfinite(x):
-        raise FileFormatError(path, f"{where}: {v!r} is not finite")
-    return x
+        return _checks.finite(where, v)
+    except ValueError:
+        raise FileFormatError(path, f"{where}: {v!r} is not a finite number") from None
+
+
+def _int(v, path, where, minimum=None, maximum=None) -> int:
+    try:
+        return _checks.integer(where, v, minimum, maximum)
+    except ValueError as exc:
+        raise FileFormatError(path, str(exc)) from None
 
 
 def _ellipsoid(d, path, where) -> EllipsoidCal:
-    S = np.array(_need(d, "S", path, where), dtype=float)
-    b = np.array(_need(d, "b", path, where), dtype=float).reshape(-1)
-    if S.shape != (3, 3) or b.shape != (3,):
-        raise FileFormatError(path, f"{where}: S must be 3x3 and b 3 values; got {S.shape} and {b.shape}")
-    if not np.all(np.isfinite(S)) or abs(np.linalg.det(S)) < 1e-12:
+    d = _table(d, path, where)
+    S, b = _need(d, "S", path, where), _need(d, "b", path, where)
+    if not (isinstance(S, list) and len(S) == 3 and all(isinstance(r, list) and len(r) == 3 for r in S)
+            and isinstance(b, list) and len(b) == 3):
+        raise FileFormatError(path, f"{where}: S must be 3x3 and b 3 values; got S = {S!r}, b = {b!r}")
+    S = np.array([[_float(x, path, f"{where}.S[{i}][{j}]") for j, x in enumerate(r)] for i, r in enumerate(S)])
+    b = np.array([_float(x, path, f"{where}.b[{i}]") for i, x in enumerate(b)])
+    if abs(np.linalg.det(S)) < 1e-12:
         raise FileFormatError(path, f"{where}: S is singular or not finite")
     return EllipsoidCal(tuple(tuple(float(x) for x in row) for row in S), tuple(float(x) for x in b))
 
 
+def _date(v, path) -> str:
+    """``calibration_date``: an ISO date (a TOML date or a string), checked (month 13 is no date)."""
+    text = v.isoformat() if isinstance(v, _dt.date) and not isinstance(v, _dt.datetime) else v
+    if not isinstance(text, str):
+        raise FileFormatError(path, f"calibration_date is {v!r}; expected a date YYYY-MM-DD")
+    try:
+        _dt.date.fromisoformat(text)
+    except ValueError as exc:
+        raise FileFormatError(path, f"calibration_date is {text!r}: not a date YYYY-MM-DD ({exc})") from None
+    return text
+
+
+def _channel(c: dict, i: int, path) -> ChannelSpec:
+    where = f"channels[{i}]"
+    ch = _int(_need(c, "channel", path, where), path, f"{where}.channel", 1, N_CHANNELS)
+    unit, sensor, axis = (_text(c, k, path, where) for k in ("unit", "sensor", "axis"))
+    if sensor not in SENSORS:
+        raise FileFormatError(path, f"{where}: sensor {sensor!r} not one of {SENSORS}")
+    if sensor == "mag":
+        if not axis or any(a not in AXIS_INDEX for a in axis):
+            raise FileFormatError(path, f"{where}: axis {axis!r} of the magnetometer must be letters of 'xyz'")
+    elif axis not in AXIS_INDEX:
+        raise FileFormatError(path, f"{where}: axis {axis!r} not one of {tuple(AXIS_INDEX)}")
+    sense = _int(c.get("sense", 1), path, f"{where}.sense")
+    if sense not in (1, -1):
+        raise FileFormatError(path, f"{where}: sense {sense} must be +1 or -1")
+    return ChannelSpec(ch, unit, sensor, axis, sense)
+
+
 def parse_profile(doc: dict, path=None) -> DeviceProfile:
-    """Build a :class:`DeviceProfile` from a parsed TOML document."""
+    """Build a :class:`DeviceProfile` from a parsed TOML document, checking every entry.
+
+    Parameters
+    ----------
+    doc : dict
+        The TOML document (``tomllib``).
+    path : str or Path, optional
+        The file it came from (named in every message).
+
+    Returns
+    -------
+    DeviceProfile
+
+    Raises
+    ------
+    FileFormatError
+        Naming the file and the key: a wrong ``format`` or
+        ``format_version``; ``[[channels]]`` written as a table; a channel
+        number that is not a whole number 1..23 or is listed twice; an
+        unknown sensor or axis; a sense other than +1 or -1; a constant
+        (``k``, ``b``, ``S``, ``ranges``, ``local_field_gauss``) that is
+        missing, text, a boolean or not finite; ``k`` = 0; a singular ``S``;
+        an accelerometer or gyroscope channel without its constants (found
+        here, not when the first recording is calibrated); a
+        ``calibration_date`` that is no date.
+    """
     if doc.get("format") != PROFILE_FORMAT:
         raise FileFormatError(path, f"format is {doc.get('format')!r}; expected {PROFILE_FORMAT!r}")
     ver = doc.get("format_version")
-    if ver != PROFILE_FORMAT_VERSION:
+    if type(ver) is not int or ver != PROFILE_FORMAT_VERSION:
         raise FileFormatError(path, f"format_version is {ver!r}; this library reads {PROFILE_FORMAT_VERSION}")
     chans = []
     seen = set()
-    for i, c in enumerate(_need(doc, "channels", path, "profile")):
-        where = f"channels[{i}]"
-        ch = int(_need(c, "channel", path, where))
-        if ch in seen:
-            raise FileFormatError(path, f"{where}: channel {ch} listed twice")
-        seen.add(ch)
-        unit, sensor, axis = (str(_need(c, k, path, where)) for k in ("unit", "sensor", "axis"))
-        if sensor not in SENSORS:
-            raise FileFormatError(path, f"{where}: sensor {sensor!r} not one of {SENSORS}")
-        sense = int(c.get("sense", 1))
-        if sense not in (1, -1):
-            raise FileFormatError(path, f"{where}: sense {sense} must be +1 or -1")
-        chans.append(ChannelSpec(ch, unit, sensor, axis, sense))
-    cal = _need(doc, "calibration", path, "profile")
+    _need(doc, "channels", path, "profile")
+    for i, c in enumerate(array_of_tables(doc, "channels", path)):
+        spec = _channel(c, i, path)
+        if spec.channel in seen:
+            raise FileFormatError(path, f"channels[{i}]: channel {spec.channel} listed twice")
+        seen.add(spec.channel)
+        chans.append(spec)
+    cal = _table(_need(doc, "calibration", path, "profile"), path, "calibration")
     tables = {}
     for sensor in ("acc", "gyro"):
         t = {}
-        for unit, axes in cal.get(sensor, {}).items():
-            t[unit] = {ax: LinearCal(_float(_need(v, "k", path, f"calibration.{sensor}.{unit}.{ax}"), path,
-                                            f"calibration.{sensor}.{unit}.{ax}.k"),
-                                     _float(_need(v, "b", path, f"calibration.{sensor}.{unit}.{ax}"), path,
-                                            f"calibration.{sensor}.{unit}.{ax}.b"))
-                       for ax, v in axes.items()}
+        for unit, axes in _table(cal.get(sensor, {}), path, f"calibration.{sensor}").items():
+            where_u = f"calibration.{sensor}.{unit}"
+            t[unit] = {}
+            for ax, v in _table(axes, path, where_u).items():
+                v = _table(v, path, f"{where_u}.{ax}")
+                t[unit][ax] = LinearCal(_float(_need(v, "k", path, f"{where_u}.{ax}"), path, f"{where_u}.{ax}.k"),
+                                        _float(_need(v, "b", path, f"{where_u}.{ax}"), path, f"{where_u}.{ax}.b"))
             for ax, lc in t[unit].items():
                 if lc.k == 0:
                     raise FileFormatError(path, f"calibration.{sensor}.{unit}.{ax}.k is 0")
         tables[sensor] = _freeze(t)
-    demux = doc.get("magnetometer_demux", {})
+    for c in chans:  # every linear channel needs its constants (the trunk accelerometer is an ellipsoid)
+        if c.sensor in ("acc", "gyro") and not (c.unit == "trunk" and c.sensor == "acc") \
+                and c.axis not in tables[c.sensor].get(c.unit, {}):
+            raise FileFormatError(path, f"calibration.{c.sensor}.{c.unit}.{c.axis} is missing: channel {c.channel} "
+                                        f"({c.unit} {c.sensor} {c.axis}) has no constants k and b")
+    ranges = {k: _float(v, path, f"ranges.{k}") for k, v in _table(doc.get("ranges", {}), path, "ranges").items()}
+    for k, v in ranges.items():
+        if v <= 0:
+            raise FileFormatError(path, f"ranges.{k} is {v!r}; a measurement range must be > 0")
+    field_gauss = _float(doc.get("local_field_gauss", 0.482352), path, "local_field_gauss")
+    if field_gauss <= 0:
+        raise FileFormatError(path, f"local_field_gauss is {field_gauss!r}; expected the field's magnitude, > 0")
+    demux = _table(doc.get("magnetometer_demux", {}), path, "magnetometer_demux")
+    offsets = tuple(_int(demux.get(f"{a}_offset_counts", d), path, f"magnetometer_demux.{a}_offset_counts")
+                    for a, d in (("x", -20000), ("y", 0), ("z", 20000)))
     return DeviceProfile(
-        name=str(doc.get("name", "")),
-        calibration_date=str(_need(doc, "calibration_date", path, "profile")),
+        name=_text(doc, "name", path, "profile", default=""),
+        calibration_date=_date(_need(doc, "calibration_date", path, "profile"), path),
         channels=tuple(chans),
         acc=tables["acc"],
         gyro=tables["gyro"],
         trunk_acc=_ellipsoid(_need(cal, "trunk_acc", path, "calibration"), path, "calibration.trunk_acc"),
         trunk_mag=_ellipsoid(_need(cal, "trunk_mag", path, "calibration"), path, "calibration.trunk_mag"),
-        ranges=MappingProxyType({k: float(v) for k, v in doc.get("ranges", {}).items()}),
-        local_field_gauss=_float(doc.get("local_field_gauss", 0.482352), path, "local_field_gauss"),
-        source=str(doc.get("source", "")),
-        mag_offsets_counts=(int(demux.get("x_offset_counts", -20000)), int(demux.get("y_offset_counts", 0)),
-                            int(demux.get("z_offset_counts", 20000))),
+        ranges=MappingProxyType(ranges),
+        local_field_gauss=field_gauss,
+        source=_text(doc, "source", path, "profile", default=""),
+        mag_offsets_counts=offsets,
         path=Path(path) if path else None,
     )
 
 
 def load_profile(path=None) -> DeviceProfile:
-    """Load a device profile TOML file (default: the manual's 2013-12-10 constants)."""
+    """Load a device profile TOML file (default: the manual's 2013-12-10 constants), checked (:func:`parse_profile`).
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    FileFormatError
+        Not a regular file (:func:`~gaitwatch_lib.io.files.regular_file`),
+        not UTF-8, not valid TOML, or refused by :func:`parse_profile`.
+    """
     path = Path(path) if path is not None else DEFAULT_PROFILE_PATH
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
+        doc = tomllib.loads(read_bytes(path).decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(path, f"not UTF-8 text ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise FileFormatError(path, f"not valid TOML: {exc}") from None
     return parse_profile(doc, path)
@@ -252,7 +375,7 @@ def default_profile() -> DeviceProfile:
 
 def _fmt(x) -> str:
     if isinstance(x, str):
-        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return toml_string(x)
     if isinstance(x, bool):
         return "true" if x else "false"
     if isinstance(x, int):
@@ -263,11 +386,11 @@ def _fmt(x) -> str:
 def profile_to_toml(p: DeviceProfile, comment: str = "") -> str:
     """Serialise a profile to the TOML format :func:`load_profile` reads."""
     out = ["# GaitWatch device profile (gaitwatch_lib.device.profile)."]
-    out += [f"# {line}" for line in comment.splitlines()]
+    out += toml_comment_lines(comment)
     out += ["", f"format = {_fmt(PROFILE_FORMAT)}", f"format_version = {PROFILE_FORMAT_VERSION}",
             f"name = {_fmt(p.name)}", f"calibration_date = {_fmt(p.calibration_date)}",
             f"source = {_fmt(p.source)}", f"local_field_gauss = {_fmt(p.local_field_gauss)}", "", "[ranges]"]
-    out += [f"{k} = {_fmt(v)}" for k, v in p.ranges.items()]
+    out += [f"{toml_key(k)} = {_fmt(v)}" for k, v in p.ranges.items()]
     for c in p.channels:
         out += ["", "[[channels]]", f"channel = {c.channel}", f"unit = {_fmt(c.unit)}",
                 f"sensor = {_fmt(c.sensor)}", f"axis = {_fmt(c.axis)}", f"sense = {c.sense}"]
@@ -276,8 +399,8 @@ def profile_to_toml(p: DeviceProfile, comment: str = "") -> str:
             f"z_offset_counts = {oz}", "invalid_from_counts = 32764"]
     for sensor in ("acc", "gyro"):
         for unit, axes in getattr(p, sensor).items():
-            out += ["", f"[calibration.{sensor}.{unit}]"]
-            out += [f"{ax} = {{ k = {_fmt(c.k)}, b = {_fmt(c.b)} }}" for ax, c in axes.items()]
+            out += ["", f"[calibration.{sensor}.{toml_key(unit)}]"]
+            out += [f"{toml_key(ax)} = {{ k = {_fmt(c.k)}, b = {_fmt(c.b)} }}" for ax, c in axes.items()]
     for which in ("trunk_acc", "trunk_mag"):
         e = getattr(p, which)
         rows = ",\n".join("    [" + ", ".join(_fmt(x) for x in row) + "]" for row in e.S)
