@@ -189,3 +189,33 @@ def test_cli_on_the_default_study_files(capsys):
     out = _json(capsys, ["ellipsoid", str(root / "manoeuvres" / "calib_trunk_mag.mat"), "--channels", "23",
                          "--json"])
     assert out["residual_after"] < 0.005 * true.local_field_gauss < out["residual_before"]
+
+
+def test_a_scale_far_from_the_base_profiles_is_refused(files, tmp_path, capsys):
+    # the base profile says the gyroscope is twice as sensitive: the result is 50 % off, as from a wrong recording
+    base = default_profile().path.read_text().replace("k = -5.84", "k = -11.68")
+    (tmp_path / "base.toml").write_text(base)
+    argv = ["gyro", str(files["gyro"]), "--channel", "7", "--base-profile", str(tmp_path / "base.toml"),
+            "--profile", str(tmp_path / "out.toml")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert str(files["gyro"]) in err and "-49 % from the base profile's -11.68" in err
+    assert "--accept-scale-change" in err and not (tmp_path / "out.toml").exists()
+    assert main(argv + ["--accept-scale-change"]) == 0  # kept on request, and flagged
+    assert "note: scale" in capsys.readouterr().out and (tmp_path / "out.toml").exists()
+
+
+@pytest.mark.parametrize("option, value", [("--turn-angle", "0"), ("--turn-angle", "nan"), ("--min-static", "-1"),
+                                           ("--channel", "99"), ("--tolerance", "inf"), ("--date", "2024-13-01")])
+def test_options_out_of_range_are_refused_by_name(files, capsys, option, value):
+    with pytest.raises(SystemExit) as exc:
+        main(["gyro", str(files["gyro"]), "--channel", "7", option, value])
+    assert exc.value.code == 2
+    assert f"argument {option}: '{value}'" in capsys.readouterr().err
+
+
+def test_a_directory_or_a_device_is_no_recording(tmp_path, capsys):
+    assert main(["gyro", str(tmp_path), "--channel", "7"]) == 2
+    assert "is a directory, not a regular file" in capsys.readouterr().err
+    assert main(["gyro", "/dev/zero", "--channel", "7"]) == 2
+    assert "/dev/zero: is a character device" in capsys.readouterr().err

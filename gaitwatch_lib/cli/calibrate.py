@@ -25,28 +25,39 @@ constants), ``b_se`` (standard errors of ``b``) and, with ``--gyro-channels``
 (a unit turned by hand, never resting: the fit models the centripetal and
 tangential acceleration of the hand's rotation), ``lever_arm_m``. The
 accelerometer's positions are trimmed to their still core unless
-``--no-trim`` (the lab's intervals whole). Exit status 2 with a message on
-bad input.
+``--no-trim`` (the lab's intervals whole).
+
+A result whose scale is more than 15 % from the base profile's (the wrong
+recording or axis: the gyroscope "calibrated" on an accelerometer's
+manoeuvre finds two "turns" and a scale 49 % off) is refused and nothing is
+written, unless ``--accept-scale-change``. Exit status 2 with a message
+naming the file and the option on bad input: a file that is not a GaitWatch
+recording (a directory, FIFO or device is refused before it is opened), an
+option out of range (``--turn-angle 0``, ``--channel 99``, ``--date
+2024-13-01``), or a calibration that cannot be computed.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime as _dt
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from gaitwatch_lib.calibration.common import check_channel_kind, saturated_counts
+from gaitwatch_lib import _checks
+from gaitwatch_lib.calibration.common import MAX_SCALE_CHANGE, check_channel_kind, saturated_counts
 from gaitwatch_lib.calibration.gyro import calibrate_gyro
 from gaitwatch_lib.calibration.profile_update import profile_with_calibrations, recording_date, write_dated_profile
 from gaitwatch_lib.calibration.trunk import CORE_N_SIGMA, calibrate_magnetometer, calibrate_trunk_accelerometer
 from gaitwatch_lib.calibration.two_position import calibrate_two_position
 from gaitwatch_lib.cli._help import plain
 from gaitwatch_lib.device.profile import apply_gyro, default_profile, load_profile
-from gaitwatch_lib.errors import GaitWatchError
-from gaitwatch_lib.io.recording import MAG_CHANNEL, demultiplex_magnetometer, read_recording
+from gaitwatch_lib.errors import CalibrationError, GaitWatchError
+from gaitwatch_lib.io.recording import MAG_CHANNEL, N_CHANNELS, demultiplex_magnetometer, read_recording
 
 
 def _ranges(text: str | None, name: str):
@@ -58,6 +69,9 @@ def _ranges(text: str | None, name: str):
             a, b = (int(v) for v in part.split(":"))
         except ValueError:
             raise ValueError(f"{name}: {part!r} is not START:STOP (sample indices, stop exclusive)") from None
+        if not 0 <= a < b:
+            raise ValueError(f"{name}: {part!r}: START:STOP needs 0 <= START < STOP (sample indices, stop "
+                             "exclusive)")
         out.append((a, b))
     return out
 
@@ -69,9 +83,38 @@ def _tolerance(text: str):
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number of counts or 'auto'") from None
-    if not v >= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0 counts")
+    if not (v >= 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0 counts")
     return v
+
+
+def _number(check, what: str):
+    """An argparse type: ``float(text)`` checked by ``check`` (a :mod:`gaitwatch_lib._checks` function)."""
+    def parse(text: str) -> float:
+        try:
+            return check("value", float(text))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+    return parse
+
+
+_POSITIVE = _number(_checks.positive, "a finite number > 0")
+_NONNEGATIVE = _number(_checks.nonnegative, "a finite number >= 0")
+
+
+def _channel_number(text: str) -> int:
+    try:
+        return _checks.integer("channel", int(text), 1, N_CHANNELS)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a channel number 1..{N_CHANNELS}") from None
+
+
+def _iso_date(text: str) -> str:
+    try:
+        _dt.date.fromisoformat(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a date YYYY-MM-DD ({exc})") from None
+    return text
 
 
 def _channels(text: str, option: str = "--channels"):
@@ -79,6 +122,8 @@ def _channels(text: str, option: str = "--channels"):
         ch = [int(v) for v in text.split(",")]
     except ValueError:
         raise ValueError(f"{option}: {text!r} is not a comma-separated list of channel numbers") from None
+    if not all(1 <= c <= N_CHANNELS for c in ch):
+        raise ValueError(f"{option}: {text!r}: channel numbers are 1..{N_CHANNELS}")
     if option == "--channels" and (ch == [MAG_CHANNEL] or ch == [MAG_CHANNEL] * 3):
         return [MAG_CHANNEL]
     if len(ch) != 3 or MAG_CHANNEL in ch:
@@ -98,19 +143,23 @@ def _parser() -> argparse.ArgumentParser:
                                                                 "(default: the manual's profile)")
     common.add_argument("--profile", metavar="OUT.toml", help="also write the result into a device profile")
     common.add_argument("--overwrite", action="store_true", help="replace an existing --profile file")
-    common.add_argument("--date", metavar="YYYY-MM-DD", help="calibration date of --profile "
+    common.add_argument("--date", metavar="YYYY-MM-DD", type=_iso_date, help="calibration date of --profile "
                                                              "(default: the recording's date, else today)")
     common.add_argument("--no-check-kind", action="store_true",
                         help="accept a channel the profile maps to another kind of sensor")
     common.add_argument("--tolerance", type=_tolerance, default="auto",
                         help="quasi-static detector tolerance in counts, or 'auto' (default): "
                              "max(30, 8 x the noise), 30 being the lab's")
+    common.add_argument("--accept-scale-change", action="store_true",
+                        help=f"keep a result whose scale is more than {100 * MAX_SCALE_CHANGE:g} %% from the base "
+                             "profile's (refused by default: the wrong recording or axis gives a "
+                             "plausible-looking wrong constant)")
 
     g = sub.add_parser("gyro", parents=[common], help="gyroscope bias and scale from 180-degree turns")
-    g.add_argument("--channel", type=int, required=True, metavar="N")
+    g.add_argument("--channel", type=_channel_number, required=True, metavar="N")
     g.add_argument("--sense", type=int, choices=(1, -1), help="sense compensation (default: the profile's)")
-    g.add_argument("--turn-angle", type=float, default=180.0, help="degrees per turn (default 180)")
-    g.add_argument("--min-static", type=float, default=1.0, help="shortest static period, s (default 1)")
+    g.add_argument("--turn-angle", type=_POSITIVE, default=180.0, help="degrees per turn (default 180)")
+    g.add_argument("--min-static", type=_POSITIVE, default=1.0, help="shortest static period, s (default 1)")
     g.add_argument("--static", metavar="START:STOP", help="sample range of the static period (override)")
     g.add_argument("--turns", metavar="A:B,...", help="sample ranges of the positive turns (override)")
     g.add_argument("--no-check-signal", action="store_true",
@@ -120,17 +169,17 @@ def _parser() -> argparse.ArgumentParser:
                         "(default: clipped mean of every rest, each turn against the bias of its own rests)")
 
     a = sub.add_parser("acc2", parents=[common], help="two-position calibration of a biaxial accelerometer axis")
-    a.add_argument("--channel", type=int, required=True, metavar="N")
-    a.add_argument("--min-duration", type=float, default=1.0, help="shortest position, s (default 1)")
-    a.add_argument("--min-separation", type=float, help="distinct positions differ by more than this, "
+    a.add_argument("--channel", type=_channel_number, required=True, metavar="N")
+    a.add_argument("--min-duration", type=_POSITIVE, default=1.0, help="shortest position, s (default 1)")
+    a.add_argument("--min-separation", type=_NONNEGATIVE, help="distinct positions differ by more than this, "
                                                         "counts (default: the tolerance)")
     a.add_argument("--positions", metavar="A:B,...", help="sample ranges of the positions (override)")
 
     e = sub.add_parser("ellipsoid", parents=[common], help="9-parameter ellipsoid fit (trunk acc or magnetometer)")
     e.add_argument("--channels", required=True, metavar="X,Y,Z", help="three channels in x, y, z order, or 23")
-    e.add_argument("--radius", type=float, help="reference magnitude: 1 (g, default for an accelerometer) or "
-                                                "the local field in Gauss (default: the profile's)")
-    e.add_argument("--min-duration", type=float, default=1.0, help="shortest position, s (default 1)")
+    e.add_argument("--radius", type=_POSITIVE, help="reference magnitude: 1 (g, default for an accelerometer) or "
+                                                   "the local field in Gauss (default: the profile's)")
+    e.add_argument("--min-duration", type=_POSITIVE, default=1.0, help="shortest position, s (default 1)")
     e.add_argument("--statistic", choices=("mean", "mode"), default="mean",
                    help="value of a position fed to the fit (default mean)")
     e.add_argument("--positions", metavar="A:B,...", help="sample ranges: positions (acc) or samples to use (mag)")
@@ -202,8 +251,48 @@ def _clean(obj):
     return obj
 
 
+def _scale_change(args, base, res, chans=None, radius=None) -> str | None:
+    """Why the result is refused when its scale is far from the base profile's (None when it is not).
+
+    A recording of another manoeuvre or axis gives a plausible-looking constant
+    (the gyroscope "calibrated" on the accelerometer's manoeuvre: -49 %, from 2
+    turns); real units differ from the manual's by a few percent, and the
+    calibration flags more than ``MAX_SCALE_CHANGE``. The command refuses it
+    (exit 2, no profile written) unless ``--accept-scale-change``.
+    """
+    limit = 100 * MAX_SCALE_CHANGE
+    if args.kind in ("gyro", "acc2"):
+        spec = base.spec(args.channel)
+        sensor = "gyro" if args.kind == "gyro" else "acc"
+        ref = getattr(base, sensor).get(spec.unit, {}).get(spec.axis) if spec.sensor == sensor else None
+        if ref is None:
+            return None
+        k = res.scale if args.kind == "gyro" else res.k
+        pct = 100 * (k / ref.k - 1.0)
+        if abs(pct) <= limit:
+            return None
+        what = (f"scale {k:.4g} counts per deg/s" if args.kind == "gyro" else f"k = {k:.4g} g per count")
+        manoeuvre = ("the calibration device's turns of this axis" if args.kind == "gyro"
+                     else "the two-position manoeuvre of this axis")
+        return (f"channel {args.channel} ({spec.unit} {spec.sensor} {spec.axis}): {what} is {pct:+.0f} % from the "
+                f"base profile's {ref.k:.4g}, more than {limit:g} %: is this the recording of {manoeuvre}? "
+                f"Nothing written; --accept-scale-change keeps the result")
+    mag = chans == [MAG_CHANNEL]
+    ref, ref_radius = (base.trunk_mag, base.local_field_gauss) if mag else (base.trunk_acc, 1.0)
+    ratio = np.diag(res.fit.S) * radius / (np.diag(ref.S_array) * ref_radius)
+    worst = float(np.max(np.abs(ratio - 1.0)))
+    if not worst * 100 > limit:
+        return None
+    return (f"channels {args.channels}: the ellipsoid's scales {np.round(np.diag(res.fit.S), 4).tolist()} (radius "
+            f"{radius:g}) are up to {100 * worst:.0f} % from the base profile's (radius {ref_radius:g}), more than "
+            f"{limit:g} %: the right channels, recording and radius? Nothing written; --accept-scale-change "
+            "keeps the result")
+
+
 def run(args) -> dict:
     """Run one calibration from parsed arguments; returns the result dict (and writes --profile)."""
+    if args.profile and Path(args.profile).is_dir():
+        raise ValueError(f"--profile {args.profile}: is a directory; give the profile file to write")
     rec = read_recording(args.file)
     base = load_profile(args.base_profile) if args.base_profile else default_profile()
     check = not args.no_check_kind
@@ -264,6 +353,11 @@ def run(args) -> dict:
                                                 gyro_rps=gyro, core_n_sigma=None if args.no_trim else CORE_N_SIGMA)
             update = dict(trunk_acc=res)
         out = res.to_dict()
+    if not args.accept_scale_change:
+        why = _scale_change(args, base, res, chans if args.kind == "ellipsoid" else None,
+                            radius if args.kind == "ellipsoid" else None)
+        if why:
+            raise CalibrationError(why)
     out["file"] = str(args.file)
     if args.profile:
         date = args.date or recording_date(rec)
@@ -312,9 +406,10 @@ def main(argv=None) -> int:
     args = _parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     try:
         out = run(args)
-    except (GaitWatchError, ValueError, KeyError, FileNotFoundError, FileExistsError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"gaitwatch calibrate {args.kind}: {args.file}: error: {msg}", file=sys.stderr)
+    except (GaitWatchError, ValueError, KeyError, OSError) as exc:
+        msg = str(exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
+        where = "" if msg.startswith(str(args.file)) else f"{args.file}: "
+        print(f"gaitwatch calibrate {args.kind}: {where}error: {msg}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(_clean(out)))
