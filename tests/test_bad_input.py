@@ -897,10 +897,13 @@ refuse(SIM, "below a file", simulate_(lambda ctx: (ctx.tmp / "f").write_text("x"
        "a folder above OUT_DIR")
 refuse(SIM, "over an existing study", simulate_(lambda ctx: (ctx.tmp / "s").mkdir() or (
     ctx.tmp / "s" / "study.toml").write_text("x") and ctx.tmp / "s", named="study.toml"), "exists", "--overwrite")
-for opt, v in [("--subjects", "0"), ("--subjects", "-1"), ("--subjects", "1.5"), ("--trials-per-experiment", "0"),
-               ("--noise-scale", "nan"), ("--noise-scale", "-1"), ("--noise-scale", "inf"), ("--seed", "-1"),
-               ("--seed", "abc")]:
-    refuse(SIM, f"{opt} {v}", simulate_(lambda ctx: ctx.tmp / "new", opt, v, named=opt), repr(v))
+for opt, v, words in [("--subjects", "0", "n_subjects must be a whole number >= 1"),
+                      ("--subjects", "-1", "--subjects -1"), ("--subjects", "1.5", "invalid int value: '1.5'"),
+                      ("--trials-per-experiment", "0", "trials_per_experiment must be"),
+                      ("--noise-scale", "nan", "--noise-scale nan"), ("--noise-scale", "-1", "--noise-scale -1.0"),
+                      ("--noise-scale", "inf", "finite number >= 0"), ("--seed", "-1", "seed must be a whole number"),
+                      ("--seed", "abc", "invalid int value: 'abc'")]:
+    refuse(SIM, f"{opt} {v}", simulate_(lambda ctx: ctx.tmp / "new", opt, v, named=opt), words)
 
 # =============================================================================================
 # study run (every case is refused when the manifest and its profile load: no report is built)
