@@ -260,6 +260,11 @@ def run(cmd, **kw) -> None:
     subprocess.run([str(c) for c in cmd], check=True, **kw)
 
 
+def _dist(requirement: str) -> str:
+    """The normalised distribution name of ``name==version`` (or of a bare name)."""
+    return re.sub(r"[-_.]+", "-", requirement.split("==")[0].strip()).lower()
+
+
 def _install(py: Path, req: Path) -> str:
     """Install the hashed requirements file ``req`` into ``py``'s environment; return the installer used."""
     choice = os.environ.get("GAITWATCH_INSTALLER", "auto").lower()
@@ -293,12 +298,14 @@ def ensure(profile: str = "run", quiet: bool = False) -> Path:
     py = venv_python(venv_dir)
     stamp = venv_dir / STAMP_NAME
     fp = fingerprint([json.dumps(e, sort_keys=True) for e in entries])
+    before = {}
     if py.exists() and stamp.exists():
         try:
-            if json.loads(stamp.read_text()).get("fingerprint") == fp:
+            before = json.loads(stamp.read_text())
+            if before.get("fingerprint") == fp:
                 return py
         except (OSError, ValueError):
-            pass
+            before = {}
     print(f"bootstrap: setting up the {profile!r} environment in {venv_dir.relative_to(ROOT)}/",
           flush=True)
     if not py.exists():
@@ -309,13 +316,16 @@ def ensure(profile: str = "run", quiet: bool = False) -> Path:
                            for e in mine))
     installer = _install(py, req)
     pip = [py, "-m", "pip", "--disable-pip-version-check", "-qq"]
-    # remove anything a previous pin set installed that is no longer pinned
-    wanted = {e["req"].split("==")[0].lower().replace("_", "-") for e in mine} | {"pip", "gaitwatch-lib"}
-    out = subprocess.run([str(py), "-m", "pip", "list", "--format=json"], check=True,
-                         capture_output=True, text=True).stdout
-    extra = [d["name"] for d in json.loads(out) if d["name"].lower().replace("_", "-") not in wanted]
-    if extra:
-        run(pip + ["uninstall", "-y"] + extra)
+    # remove what a previous pin set installed and the lock no longer pins; a package installed by
+    # hand (a student's own) is left alone
+    wanted = {_dist(e["req"]) for e in mine}
+    dropped = sorted(set(before.get("pins", ())) - wanted)
+    if dropped:
+        out = subprocess.run([str(py), "-m", "pip", "list", "--format=json"], check=True,
+                             capture_output=True, text=True).stdout
+        present = {_dist(d["name"]) for d in json.loads(out)}
+        if present & set(dropped):
+            run(pip + ["uninstall", "-y"] + sorted(present & set(dropped)))
     run(pip + ["install", "--no-deps", "--no-build-isolation", "-e", ROOT])
     run([py, "-m", "pip", "check"])
     run([py, "-m", "ipykernel", "install", "--prefix", venv_dir, "--name", KERNEL_NAME,
@@ -330,7 +340,7 @@ def ensure(profile: str = "run", quiet: bool = False) -> Path:
     print(f"bootstrap: {len(mine)} pins installed with {installer}", flush=True)
     if profile == "teach":
         write_teach_config(venv_dir)
-    stamp.write_text(json.dumps({"fingerprint": fp, "profile": profile}))
+    stamp.write_text(json.dumps({"fingerprint": fp, "profile": profile, "pins": sorted(wanted)}))
     return py
 
 

@@ -229,3 +229,13 @@ def test_the_lock_writer_round_trips():
     doc = tomllib.loads(bootstrap.lock_toml({"run": entries}, "uv 0", "uv pip compile"))
     back = [dict(e, marker=e.get("marker", "")) for e in doc["lock"]["run"]]
     assert back == entries
+
+
+def test_the_stamp_records_the_pins_so_that_only_dropped_pins_are_removed():
+    """A package a student installs by hand is never removed: only pins a later lock no longer has are."""
+    assert bootstrap._dist("Jupyter_Server==2.21.1") == "jupyter-server" == bootstrap._dist("jupyter.server")
+    stamp = REPO_ROOT / ".venv" / bootstrap.STAMP_NAME
+    if not stamp.exists() or "pins" not in json.loads(stamp.read_text()):
+        pytest.skip("the environment was set up before the stamp recorded its pins")
+    pins = set(json.loads(stamp.read_text())["pins"])
+    assert pins == {bootstrap._dist(p) for p in bootstrap.profile_packages(ENV["profiles"], "run")}

@@ -60,7 +60,7 @@ from typing import Mapping
 from gaitwatch_lib import _checks
 from gaitwatch_lib.atomic import write_text_atomic
 from gaitwatch_lib.errors import FileFormatError
-from gaitwatch_lib.io.toml_out import toml_string
+from gaitwatch_lib.io.toml_out import toml_comment_lines, toml_string
 from gaitwatch_lib.orientation.pitch.kalman import KalmanParams
 from gaitwatch_lib.paths import PACKAGE_DIR
 
@@ -464,7 +464,7 @@ def params_file_text(source: Mapping[str, str], params: Mapping[str, object],
     missing = [k for k in SOURCE_KEYS if k not in source]
     if missing:
         raise ValueError(f"source lacks {missing}; it must give {list(SOURCE_KEYS)}")
-    lines = [f"# {line}".rstrip() for line in comment.splitlines()]
+    lines = [line.rstrip() for line in toml_comment_lines(comment)]
     lines += ([""] if lines else []) + ["[source]"]
     lines += [f"{k} = {_toml_value(str(source[k]))}" for k in SOURCE_KEYS]
     if training_mean_rmse_deg:

@@ -31,6 +31,7 @@ from gaitwatch_lib.io.markers import MarkerData
 from gaitwatch_lib.io.qtm_mat import write_qtm_mat
 from gaitwatch_lib.io.qtm_tsv import write_qtm_tsv
 from gaitwatch_lib.io.recording import make_header, write_gaitwatch_mat
+from gaitwatch_lib.io.toml_out import toml_comment_lines, toml_key, toml_string
 from gaitwatch_lib.io.truth import TRUTH_FORMAT, load_truth  # noqa: F401 (load_truth: the reader of what this writes)
 from gaitwatch_lib.study_manifest import (EXPERIMENTS, ManoeuvreRecording, SimulationInfo, Study, Subject, Trial,
                                           load_study, write_study)
@@ -64,11 +65,6 @@ def write_npz(path, arrays: dict, overwrite: bool = False) -> Path:
     return path
 
 
-def _key(k) -> str:
-    k = str(k)
-    return k if k and all(c.isalnum() or c in "_-" for c in k) else _toml_value(k)
-
-
 def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -77,23 +73,24 @@ def _toml_value(v) -> str:
     if isinstance(v, (float, np.floating)):
         return repr(float(v))
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return toml_string(v)
     if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+        return "{ " + ", ".join(f"{toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
     if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
 def _toml(doc: dict, comment: str) -> str:
-    """Small TOML writer: scalars and arrays first, then one level of tables."""
-    out = [f"# {line}" for line in comment.splitlines()] + [""]
+    """Small TOML writer: scalars and arrays first, then one level of tables (strings and keys escaped
+    by :mod:`gaitwatch_lib.io.toml_out`, the project's one TOML escaper)."""
+    out = toml_comment_lines(comment) + [""]
     tables = {k: v for k, v in doc.items() if isinstance(v, dict)}
     for k, v in doc.items():
         if k not in tables:
-            out.append(f"{_key(k)} = {_toml_value(v)}")
+            out.append(f"{toml_key(k)} = {_toml_value(v)}")
     for k, v in tables.items():
-        out += ["", f"[{_key(k)}]"] + [f"{_key(kk)} = {_toml_value(vv)}" for kk, vv in v.items()]
+        out += ["", f"[{toml_key(k)}]"] + [f"{toml_key(kk)} = {_toml_value(vv)}" for kk, vv in v.items()]
     return "\n".join(out) + "\n"
 
 
