@@ -21,6 +21,7 @@ ValueError: window_s must be a finite positive number, got -1.0
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import reprlib
 
@@ -262,3 +263,30 @@ def min_samples(name: str, x, min_samples: int):
     if n < min_samples:
         raise ValueError(f"{name} has {n} sample(s); at least {min_samples} are needed")
     return x
+
+
+def store_checked(params, check, *names) -> None:
+    """Replace fields of the frozen dataclass ``params`` by ``check(name, value)`` (from its ``__post_init__``).
+
+    The one way a ``...Params`` class validates its fields and keeps the
+    checked values (ints become floats, a bad value is refused when the
+    object is made). ``check`` is one of this module's checks; the name in
+    its message is ``ClassName.field``; no ``names``: every field.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class P:
+    ...     tau_s: float
+    ...     def __post_init__(self):
+    ...         store_checked(self, positive)
+    >>> P(2).tau_s
+    2.0
+    >>> P(0)
+    Traceback (most recent call last):
+    ...
+    ValueError: P.tau_s must be a finite positive number, got 0
+    """
+    for name in names or [f.name for f in dataclasses.fields(params)]:
+        object.__setattr__(params, name, check(f"{type(params).__name__}.{name}", getattr(params, name)))

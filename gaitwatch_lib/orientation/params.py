@@ -96,8 +96,7 @@ class SmootherParams:
 
     def __post_init__(self):
         _checks.instance("SmootherParams.kalman", self.kalman, KalmanParams)
-        for name in ("norm_gain_deg_per_g", "rate_gain_deg_per_dps"):
-            object.__setattr__(self, name, _checks.nonnegative(f"SmootherParams.{name}", getattr(self, name)))
+        _checks.store_checked(self, _checks.nonnegative, "norm_gain_deg_per_g", "rate_gain_deg_per_dps")
 
 
 @dataclass(frozen=True)
@@ -115,7 +114,7 @@ class InertialParams:
     tau_s: float
 
     def __post_init__(self):
-        object.__setattr__(self, "tau_s", _checks.positive("InertialParams.tau_s", self.tau_s))
+        _checks.store_checked(self, _checks.positive, "tau_s")
 
 
 @dataclass(frozen=True)
@@ -151,9 +150,8 @@ class VqfParams:
     acc_mount_offset_deg: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "tau_acc_s", _checks.positive("VqfParams.tau_acc_s", self.tau_acc_s))
-        object.__setattr__(self, "acc_mount_offset_deg",
-                           _checks.finite("VqfParams.acc_mount_offset_deg", self.acc_mount_offset_deg))
+        _checks.store_checked(self, _checks.positive, "tau_acc_s")
+        _checks.store_checked(self, _checks.finite, "acc_mount_offset_deg")
 
 
 @dataclass(frozen=True)
@@ -184,9 +182,8 @@ class LeverSmootherParams:
 
     def __post_init__(self):
         _checks.instance("LeverSmootherParams.kalman", self.kalman, KalmanParams)
-        for name in ("lever_x_m", "lever_z_m", "acc_mount_offset_deg"):
-            object.__setattr__(self, name, _checks.finite(f"LeverSmootherParams.{name}", getattr(self, name)))
-        object.__setattr__(self, "cutoff_hz", _checks.positive("LeverSmootherParams.cutoff_hz", self.cutoff_hz))
+        _checks.store_checked(self, _checks.finite, "lever_x_m", "lever_z_m", "acc_mount_offset_deg")
+        _checks.store_checked(self, _checks.positive, "cutoff_hz")
 
 
 # ---------------------------------------------------------------------------

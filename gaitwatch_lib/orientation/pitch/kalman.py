@@ -40,7 +40,7 @@ Handling of missing data (all filters)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba
@@ -84,8 +84,7 @@ class KalmanParams:
     acc_noise_deg: float = 2.0
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, _checks.positive(f"KalmanParams.{f.name}", getattr(self, f.name)))
+        _checks.store_checked(self, _checks.positive)
 
     def q_diag(self, fs_hz: float) -> tuple[float, float]:
         """Process noise ``(Q[0, 0] in deg^2, Q[1, 1] in (deg/s)^2)`` at ``fs_hz``."""
@@ -129,8 +128,7 @@ class GatedKalmanParams:
     intense_acc_noise_deg: float
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, _checks.positive(f"GatedKalmanParams.{f.name}", getattr(self, f.name)))
+        _checks.store_checked(self, _checks.positive)
 
     @property
     def calm(self) -> KalmanParams:

@@ -15,7 +15,7 @@ Angles and rates follow :mod:`gaitwatch_lib.conventions`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from gaitwatch_lib import _checks
 from gaitwatch_lib.orientation.pitch.kalman import PitchEstimate, _initial_state, _nanvar, _run, _signals
@@ -71,8 +71,7 @@ class LabKalmanParams:
     beta: float
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, _checks.positive(f"LabKalmanParams.{f.name}", getattr(self, f.name)))
+        _checks.store_checked(self, _checks.positive)
 
     def noise(self, var_gyro: float, var_acc: float) -> tuple[float, float, float]:
         """``(Q[0, 0], Q[1, 1], R)`` from the variances of the rate ((deg/s)^2) and of the angle (deg^2)."""
@@ -114,8 +113,7 @@ class LabGatedKalmanParams:
     beta_intense: float
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, _checks.positive(f"LabGatedKalmanParams.{f.name}", getattr(self, f.name)))
+        _checks.store_checked(self, _checks.positive)
 
     @property
     def calm(self) -> LabKalmanParams:

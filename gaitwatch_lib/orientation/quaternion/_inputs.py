@@ -155,17 +155,6 @@ def prepare(gyro_rps, acc_g, fs_hz, mag=None, saturated=None):
 # the parameter dataclasses' checks (in their __post_init__)
 # ---------------------------------------------------------------------------
 
-def set_checked(params, check, *names):
-    """Replace each field of the frozen dataclass ``params`` by ``check(name, value)``.
-
-    ``check`` is one of :mod:`gaitwatch_lib._checks` (``positive``, ``nonnegative``...);
-    the name in its message is ``ClassName.field``.
-    """
-    for name in names:
-        value = check(f"{type(params).__name__}.{name}", getattr(params, name))
-        object.__setattr__(params, name, value)
-
-
 def positive_integer(name, value) -> int:
     """``value`` as an int; ValueError unless it is an integer >= 1."""
     try:

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from gaitwatch_lib import _checks
-from gaitwatch_lib.orientation.quaternion._inputs import (prepare, propagation_method, set_checked,
+from gaitwatch_lib.orientation.quaternion._inputs import (prepare, propagation_method,
                                                            unit_quaternion_arg)
 from gaitwatch_lib.orientation.quaternion._kernel_math import exp_half, normalized, qmul
 
@@ -58,8 +58,8 @@ class GyroIntegrationParams:
     init_window_s: float = 0.1
 
     def __post_init__(self):
-        set_checked(self, propagation_method, "method")
-        set_checked(self, _checks.nonnegative, "init_window_s")
+        _checks.store_checked(self, propagation_method, "method")
+        _checks.store_checked(self, _checks.nonnegative, "init_window_s")
 
 
 def tilt_quat_from_acc(acc_g):

@@ -42,8 +42,7 @@ import numpy as np
 
 from gaitwatch_lib import _checks
 from gaitwatch_lib.orientation.quaternion._inputs import (magnetometer, positive_integer, prepare,
-                                                           saturation_mask, set_checked,
-                                                           unit_quaternion_arg, valid_rows)
+                                                           saturation_mask, unit_quaternion_arg, valid_rows)
 from gaitwatch_lib.orientation.quaternion._kernel_math import DEG, exp_half, normalized, qmul, unit
 from gaitwatch_lib.orientation.quaternion.gyro import initial_quat, tilt_quat_from_acc
 
@@ -79,8 +78,8 @@ class GradientDescentParams:
     iterations: int = 10
 
     def __post_init__(self):
-        set_checked(self, _checks.positive, "step")
-        set_checked(self, positive_integer, "iterations")
+        _checks.store_checked(self, _checks.positive, "step")
+        _checks.store_checked(self, positive_integer, "iterations")
 
 
 @dataclass(frozen=True)
@@ -112,7 +111,7 @@ class MadgwickParams:
     init_window_s: float = 0.1
 
     def __post_init__(self):
-        set_checked(self, _checks.nonnegative, "gyro_error_dps", "init_window_s")
+        _checks.store_checked(self, _checks.nonnegative, "gyro_error_dps", "init_window_s")
 
     def beta_rps(self) -> float:
         """Madgwick's gain ``beta = sqrt(3/4) omega_beta`` in rad/s."""

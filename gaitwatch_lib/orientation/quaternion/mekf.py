@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitwatch_lib import _checks
-from gaitwatch_lib.orientation.quaternion._inputs import prepare, set_checked, valid_rows
+from gaitwatch_lib.orientation.quaternion._inputs import prepare, valid_rows
 from gaitwatch_lib.orientation.quaternion._kernel_math import DEG
 from gaitwatch_lib.orientation.quaternion._mekf_kernels import G0, STORE_WIDTH, MekfCoefficients, vmekf_kernel
 from gaitwatch_lib.orientation.quaternion.gyro import initial_quat
@@ -154,14 +154,14 @@ class MekfParams:
     init_window_s: float = 0.1
 
     def __post_init__(self):
-        set_checked(self, _checks.positive, "gyro_noise_dps_rthz", "acc_noise_g_rthz",
+        _checks.store_checked(self, _checks.positive, "gyro_noise_dps_rthz", "acc_noise_g_rthz",
                     "velocity_noise_ms_rts", "update_hz", "init_error_deg", "init_bias_dps",
                     "init_velocity_ms", "rest_gyro_dps", "rest_acc_g", "rest_tau_s",
                     "zupt_velocity_ms", "zupt_gate_sigma", "init_mean_velocity_ms")
-        set_checked(self, _checks.nonnegative, "bias_rw_dps_rts", "rest_min_s", "init_window_s",
+        _checks.store_checked(self, _checks.nonnegative, "bias_rw_dps_rts", "rest_min_s", "init_window_s",
                     "mean_velocity_rw_ms_rts", "stance_gyro_dps", "stance_acc_g", "stance_min_s")
         if self.clipped_excess_g is not None:
-            set_checked(self, _checks.nonnegative, "clipped_excess_g")
+            _checks.store_checked(self, _checks.nonnegative, "clipped_excess_g")
 
     def kernel_coefficients(self, fs_hz: float) -> MekfCoefficients:
         """The kernel's coefficients (SI, per sample or per step) at ``fs_hz``."""

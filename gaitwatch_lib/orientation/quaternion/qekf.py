@@ -19,8 +19,7 @@ import numba
 import numpy as np
 
 from gaitwatch_lib import _checks
-from gaitwatch_lib.orientation.quaternion._inputs import (positive_integer, prepare, propagation_method,
-                                                           set_checked)
+from gaitwatch_lib.orientation.quaternion._inputs import positive_integer, prepare, propagation_method
 from gaitwatch_lib.orientation.quaternion._kernel_math import DEG, exp_half, normalized, qmul, rotmat, unit
 from gaitwatch_lib.orientation.quaternion.gyro import initial_quat
 from gaitwatch_lib.orientation.quaternion.madgwick import gd_solve
@@ -86,11 +85,11 @@ class QuaternionEkfParams:
     init_window_s: float = 0.1
 
     def __post_init__(self):
-        set_checked(self, _checks.positive, "gyro_noise_dps_rthz", "obs_noise_deg",
+        _checks.store_checked(self, _checks.positive, "gyro_noise_dps_rthz", "obs_noise_deg",
                     "unobserved_yaw_deg", "init_error_deg", "step")
-        set_checked(self, positive_integer, "iterations")
-        set_checked(self, propagation_method, "method")
-        set_checked(self, _checks.nonnegative, "init_window_s")
+        _checks.store_checked(self, positive_integer, "iterations")
+        _checks.store_checked(self, propagation_method, "method")
+        _checks.store_checked(self, _checks.nonnegative, "init_window_s")
 
     def kernel_coefficients(self, fs_hz: float) -> QekfCoefficients:
         """The kernel's coefficients (SI, per sample) at ``fs_hz``."""
