@@ -7,6 +7,7 @@ import sys
 import time
 
 import nbformat
+import psutil
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
@@ -100,9 +101,9 @@ def test_one_ctrl_c_stops_a_study_run_within_seconds(tmp_path):
                              str(REPO_ROOT / "data" / "default_study" / "study.toml"), "--out", str(out),
                              "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
-    while time.time() < deadline and not list(out.glob(".*.tmp")) and not list(out.glob("*.ipynb")):
-        time.sleep(0.2)  # wait until the build is under way (kernels started, outputs being written)
-    time.sleep(3)
+    while time.time() < deadline and not psutil.Process(proc.pid).children():
+        time.sleep(0.1)  # wait until the build is under way: the first kernels are starting up
+    time.sleep(1.0)      # (a kernel still starting kept a thread pool waiting for a minute before)
     proc.send_signal(signal.SIGINT)
     t0 = time.time()
     _, err = proc.communicate(timeout=60)

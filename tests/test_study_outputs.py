@@ -10,6 +10,8 @@ import pytest
 from gaitwatch_lib.reports import notebook, summary as study_summary
 from gaitwatch_lib.benchmarks import gaitmap
 from gaitwatch_lib.validation.trial import validate_trial
+from gaitwatch_lib.reports.jobs import run_study as run_study_reports
+from gaitwatch_lib.study_manifest import write_study as write_manifest
 
 
 @pytest.fixture(scope="module")
@@ -91,3 +93,18 @@ def test_gaitmap_offsets_are_found(real_data):
     for r in shifted:
         if r["trial"] != "mean":
             assert abs(r["offset_s"] - r["expected_offset_s"]) < 0.005, r
+
+
+def test_a_study_without_truth_or_manoeuvres_builds_every_report(tmp_path):
+    """A lab's real study has neither: every report builds and the run exits 0 (the orientation report
+    drew the truth's gyro bias and crashed on None before)."""
+    st = notebook.open_study()
+    trial = replace(st.trials_of("normal_gait")[0], truth=None)
+    real_like = replace(st, name="no truth", root=tmp_path, trials=(trial,), recordings=(), simulation=None)
+    manifest = write_manifest(real_like, tmp_path / "study.toml")
+    out = tmp_path / "out"
+    assert run_study_reports(manifest, out, workers=2) == 0
+    built = {p.stem for p in out.glob("*.html")} - {"index"}
+    assert built == {"device", "orientation", "qualisys", f"trial_{trial.id}"}
+    assert "<span class='failed'>" not in (out / "index.html").read_text()
+    assert "truth_rmse_deg" not in pd.read_csv(out / "summary.csv").columns

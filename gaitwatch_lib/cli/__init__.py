@@ -16,16 +16,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
 
 from gaitwatch_lib import __version__
 from gaitwatch_lib.cli._help import plain
 from gaitwatch_lib.cli.bench import BENCHMARKS
-from gaitwatch_lib.cli.inspect import _cmd_inspect
 
 
 def _delegate(module: str, argv: list[str]) -> int:
+    # each command's module (and the library behind it) is imported when it runs: "gaitwatch --help"
+    # and a Ctrl-C at start-up need none of it
     mod = importlib.import_module(f"gaitwatch_lib.cli.{module}")
     return int(mod.main(argv) or 0)
 
@@ -66,11 +66,13 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0
     try:
-
-        return _cmd_inspect(args)
+        return importlib.import_module("gaitwatch_lib.cli.inspect")._cmd_inspect(args)
     except (ValueError, FileNotFoundError, KeyError) as exc:
         print(f"gaitwatch {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"gaitwatch {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -18,13 +18,14 @@ every report of the default study; ``reports/index.html`` links them.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import contextlib
 import copy
 import hashlib
 import html
 import json
+import queue
 import re
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -244,23 +245,48 @@ def run_jobs(jobs, out_dir=None, workers: int = 2, force: bool = False, progress
     if dup:
         raise ValueError(f"report names must be unique; repeated: {sorted(dup)}")
     results: dict[str, ReportResult] = {}
-    pool = cf.ThreadPoolExecutor(max_workers=max(1, workers))
+    todo: queue.Queue = queue.Queue()
+    for j in jobs:
+        todo.put(j)
+    finished: queue.Queue = queue.Queue()
+    stop = threading.Event()
+
+    def worker():
+        while not stop.is_set():
+            try:
+                job = todo.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                finished.put(run_job(job, out_dir, force))
+            except BaseException as exc:  # run_job reports a notebook's failure itself; anything else too
+                finished.put(ReportResult(job, out_dir / f"{job.name}.html", "failed", error=repr(exc)))
+
+    # daemon threads: a Ctrl-C must not wait for a notebook (or a kernel's start-up) to finish
+    threads = [threading.Thread(target=worker, daemon=True, name=f"report-{i}") for i in range(max(1, workers))]
+    for t in threads:
+        t.start()
     try:
-        futures = {pool.submit(run_job, j, out_dir, force): j for j in jobs}
-        for fut in cf.as_completed(futures):
-            r = fut.result()
+        while len(results) < len(jobs):
+            try:
+                r = finished.get(timeout=0.2)
+            except queue.Empty:
+                continue
             results[r.job.name] = r
             if progress:
                 progress(r, len(results), len(jobs))
     except KeyboardInterrupt:
-        # one Ctrl-C stops the build within seconds: queued reports are cancelled and the running
-        # ones' kernels stopped (their notebooks then fail at once); nothing half-written is kept,
+        # one Ctrl-C stops the build within seconds: no queued report starts, the running ones'
+        # kernels are stopped (their notebooks then fail at once); nothing half-written is kept,
         # since every output is written atomically after its notebook ran
-        pool.shutdown(wait=False, cancel_futures=True)
+        stop.set()
         _stop_kernels()
-        pool.shutdown(wait=True)
+        deadline = time.monotonic() + 5.0
+        for t in threads:
+            t.join(max(0.0, deadline - time.monotonic()))
         raise BuildInterrupted([results[n] for n in names if n in results]) from None
-    pool.shutdown(wait=True)
+    for t in threads:
+        t.join()
     return [results[n] for n in names]
 
 
