@@ -95,22 +95,32 @@ def test_failed_notebook_is_reported(tmp_path, monkeypatch):
 
 
 def test_one_ctrl_c_stops_a_study_run_within_seconds(tmp_path):
-    """SIGINT during `gaitwatch study run`: exit 130 in seconds, no traceback, an index that says so."""
+    """SIGINT during `gaitwatch study run`: exit 130 in seconds, no traceback, no kernel left running,
+    an index that says so."""
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "gaitwatch_lib", "study", "run",
-                             str(REPO_ROOT / "data" / "default_study" / "study.toml"), "--out", str(out),
-                             "--force"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and not psutil.Process(proc.pid).children():
-        time.sleep(0.1)  # wait until the build is under way: the first kernels are starting up
-    time.sleep(1.0)      # (a kernel still starting kept a thread pool waiting for a minute before)
-    proc.send_signal(signal.SIGINT)
-    t0 = time.time()
-    _, err = proc.communicate(timeout=60)
+    err_path = tmp_path / "stderr.txt"
+    with open(err_path, "w") as err_file:
+        proc = subprocess.Popen([sys.executable, "-m", "gaitwatch_lib", "study", "run",
+                                 str(REPO_ROOT / "data" / "default_study" / "study.toml"), "--out", str(out),
+                                 "--force"], stdout=subprocess.DEVNULL, stderr=err_file)
+        main = psutil.Process(proc.pid)
+        deadline = time.time() + 60
+        while time.time() < deadline and not main.children():
+            time.sleep(0.1)  # wait until the build is under way: the first kernels are starting up
+        time.sleep(1.0)      # (a kernel still starting kept a thread pool waiting for a minute before)
+        kernels = {c.pid for c in main.children(recursive=True)}
+        proc.send_signal(signal.SIGINT)
+        t0 = time.time()
+        proc.wait(timeout=60)
     assert time.time() - t0 < 10, "one Ctrl-C must stop the build within seconds"
+    err = err_path.read_text()
     assert proc.returncode == 130, err[-2000:]
     assert "Traceback" not in err, err[-3000:]
     assert "interrupted" in err
+    time.sleep(0.5)
+    alive = [pid for pid in kernels if psutil.pid_exists(pid)
+             and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE]
+    assert not alive, "a notebook kernel outlived the interrupted build"
     assert not (out / "summary.csv").exists(), "no summary claims a complete study"
     assert "INTERRUPTED" in (out / "index.html").read_text()
     assert not list(out.glob(".*.tmp")), "no half-written output left behind"

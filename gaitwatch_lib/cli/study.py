@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 from gaitwatch_lib.reports.jobs import run_study
-from gaitwatch_lib.cli._help import plain
+from gaitwatch_lib.cli._help import plain, end_interrupted as _end
 
 
 def main(argv) -> int:
@@ -27,5 +27,6 @@ def main(argv) -> int:
     p.add_argument("--json", action="store_true",
                    help="print one JSON object with every report's status on stdout (strict JSON)")
     args = parser.parse_args(argv)
-    return run_study(args.manifest, args.out, args.workers, args.force,
-                     only=args.only.split(",") if args.only else None, as_json=args.json)
+    code = run_study(args.manifest, args.out, args.workers, args.force,
+                       only=args.only.split(",") if args.only else None, as_json=args.json)
+    return _end(code)

@@ -284,6 +284,7 @@ def run_jobs(jobs, out_dir=None, workers: int = 2, force: bool = False, progress
         deadline = time.monotonic() + 5.0
         for t in threads:
             t.join(max(0.0, deadline - time.monotonic()))
+        _stop_kernels()  # again: a kernel a thread was launching at the first call would outlive the build
         raise BuildInterrupted([results[n] for n in names if n in results]) from None
     for t in threads:
         t.join()
