@@ -102,7 +102,10 @@ def test_one_ctrl_c_stops_a_study_run_within_seconds(tmp_path):
     with open(err_path, "w") as err_file:
         proc = subprocess.Popen([sys.executable, "-m", "gaitwatch_lib", "study", "run",
                                  str(REPO_ROOT / "data" / "default_study" / "study.toml"), "--out", str(out),
-                                 "--force"], stdout=subprocess.DEVNULL, stderr=err_file)
+                                 "--force"], stdout=subprocess.DEVNULL, stderr=err_file,
+                                # Ctrl-C as a terminal delivers it: ipykernel's init_signal leaves SIGINT
+                                # ignored in a test process that started a kernel app, and a child inherits that
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         main = psutil.Process(proc.pid)
         deadline = time.time() + 60
         while time.time() < deadline and not main.children():
