@@ -12,9 +12,25 @@ with like. They are called by name, with the frozen parameters of
 :func:`gaitwatch_lib.orientation.leg_pitch.leg_pitch` (the list of methods is
 in :mod:`gaitwatch_lib.orientation.leg_pitch`; the registry in
 :mod:`gaitwatch_lib.orientation.methods`).
+
+Prepared inputs: what the tunable estimators (``kf``, ``gated-kf``,
+``smoother``, ``inertial``) compute from the inputs alone, whatever their
+parameters (the checked arrays, the accelerometer angle, the initial angle
+and bias, the valid samples, ``| |a| - 1 |``, the intensity mask, ...), is
+held by a :class:`PreparedInputs` (:func:`prepare_inputs`), computed once
+when first needed. Each of those estimators is a ``*_prepared`` function of
+one (``pitch_kf_prepared(prepared, params=...)``, ...), and the plain
+function is that on freshly prepared inputs: both paths run the same
+floating-point operations in the same order, so their results are
+bit-identical. A tuning, which runs a method hundreds of times on the same
+segments with other parameters, prepares each segment once
+(:mod:`gaitwatch_lib.tuning.legs`).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.signal
@@ -26,7 +42,8 @@ from gaitwatch_lib.orientation.peers import vqf_orientation
 from gaitwatch_lib.orientation.pitch.integration import integrate_trapezoid
 from gaitwatch_lib.orientation.pitch.intensity import fsd_intensity
 from gaitwatch_lib.orientation.pitch.kalman import (GatedKalmanParams, KalmanParams, PitchEstimate,
-    acc_norm_obs_noise_deg, gated_kalman_pitch, kalman_pitch, smooth_pitch)
+    acc_norm_deviation_g, acc_norm_obs_noise_deg, deviation_obs_noise_deg, gated_kalman_pitch, kalman_pitch,
+    smooth_pitch)
 from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams, lab_kalman_pitch
 from gaitwatch_lib.orientation.quaternion.mekf import MekfParams, mekf_orientation
 
@@ -43,6 +60,105 @@ def _inputs(gyro_y_dps, acc_xz_g, fs_hz):
     a = _checks.array_nk("acc_xz_g", acc_xz_g, 2, "x, z")
     _checks.same_length(gyro_y_dps=w, acc_xz_g=a)
     return w, a, _checks.sampling_rate("fs_hz", fs_hz)
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedInputs:
+    """A leg segment's inputs, checked, and what the tunable estimators derive from them alone.
+
+    Made by :func:`prepare_inputs`. The derived values (properties) are
+    computed when first asked for, by the very operations the plain
+    estimators run, and then kept: the object is not changed otherwise
+    (frozen), and holds no parameter.
+
+    Attributes
+    ----------
+    gyro_y_dps : ndarray, shape (n,)
+        Rate about the unit's Y axis (deg/s), C-contiguous float64.
+    acc_xz_g : ndarray, shape (n, 2)
+        Accelerometer X and Z (g), C-contiguous float64.
+    fs_hz : float
+        Sampling rate (Hz), > 0.
+    saturated : array_like of bool, shape (n,), or None
+        As given: samples whose accelerometer is at its rails.
+    """
+
+    gyro_y_dps: np.ndarray
+    acc_xz_g: np.ndarray
+    fs_hz: float
+    saturated: object = None
+
+    @cached_property
+    def acc_pitch_deg(self) -> np.ndarray:
+        """Accelerometer angle (eq. 4.3, deg), shape (n,): the filters' observation."""
+        return leg_pitch_from_acc_deg(self.acc_xz_g[:, 0], self.acc_xz_g[:, 1])
+
+    @cached_property
+    def initial_pitch_deg(self) -> float:
+        """The accelerometer angle of the first 0.1 s, median (deg)."""
+        return _initial_pitch(self.acc_xz_g, self.fs_hz)
+
+    @cached_property
+    def initial_bias_dps(self) -> float:
+        """:func:`initial_bias_dps` of the inputs (deg/s)."""
+        return initial_bias_dps(self.gyro_y_dps, self.fs_hz, self.acc_xz_g)
+
+    @cached_property
+    def valid(self) -> np.ndarray:
+        """Samples with a finite accelerometer that is not saturated, bool, shape (n,)."""
+        return _valid(self.acc_xz_g, self.saturated)
+
+    @cached_property
+    def acc_norm_deviation_g(self) -> np.ndarray:
+        """``| |a| - 1 g |`` (g), shape (n,); NaN where the accelerometer is."""
+        return acc_norm_deviation_g(self.acc_xz_g)
+
+    @cached_property
+    def rate_filled_dps(self) -> np.ndarray:
+        """The rate with NaN read as 0 (deg/s), shape (n,)."""
+        return np.nan_to_num(self.gyro_y_dps)
+
+    @cached_property
+    def intense(self) -> np.ndarray:
+        """:func:`intensity_mask` of the accelerometer (bool, shape (n,)), gating ``gated-kf``."""
+        return intensity_mask(self.acc_xz_g)
+
+    @cached_property
+    def inertial_start_deg(self) -> np.ndarray:
+        """:func:`pitch_inertial`'s first angle: the rate less the initial bias, integrated (deg), shape (n,)."""
+        return integrate_trapezoid(self.rate_filled_dps - self.initial_bias_dps, self.fs_hz,
+                                   initial_deg=self.initial_pitch_deg)
+
+
+def prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated=None) -> PreparedInputs:
+    """A segment's inputs, checked once, for the ``*_prepared`` estimators (see :class:`PreparedInputs`).
+
+    Parameters
+    ----------
+    gyro_y_dps : array_like, shape (n,)
+        Rate about the unit's Y axis, deg/s.
+    acc_xz_g : array_like, shape (n, 2)
+        Accelerometer X and Z, g.
+    fs_hz : float
+        Sampling rate, Hz.
+    saturated : array_like of bool, shape (n,), optional
+        Samples whose accelerometer is at its rails.
+
+    Returns
+    -------
+    PreparedInputs
+
+    Raises
+    ------
+    ValueError
+        Inputs that are not of these shapes or lengths, or a bad ``fs_hz`` (naming the argument).
+    """
+    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
+    return PreparedInputs(w, a, fs_hz, saturated)
+
+
+def _prepared(prepared) -> PreparedInputs:
+    return _checks.instance("prepared", prepared, PreparedInputs)
 
 
 def pitch_acc(gyro_y_dps, acc_xz_g, fs_hz, saturated=None):
@@ -134,18 +250,29 @@ def kf_estimate(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: KalmanPa
     -----
     The angle starts at the accelerometer angle of the first 0.1 s (median)
     and the bias at the median rate of the first second if the segment stood
-    still then (:func:`initial_bias_dps`), else 0.
+    still then (:func:`initial_bias_dps`), else 0. The same as
+    :func:`kf_estimate_prepared` on :func:`prepare_inputs` of the inputs.
     """
     _checks.instance("params", params, KalmanParams)
-    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
-    z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
-    return kalman_pitch(w, z, fs_hz, params, initial_pitch_deg=_initial_pitch(a, fs_hz),
-                        initial_bias_dps=initial_bias_dps(w, fs_hz, a), obs_valid=_valid(a, saturated))
+    return kf_estimate_prepared(prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated), params=params)
+
+
+def kf_estimate_prepared(prepared: PreparedInputs, *, params: KalmanParams) -> PitchEstimate:
+    """:func:`kf_estimate` on prepared inputs (:func:`prepare_inputs`); bit-identical to it."""
+    _checks.instance("params", params, KalmanParams)
+    p = _prepared(prepared)
+    return kalman_pitch(p.gyro_y_dps, p.acc_pitch_deg, p.fs_hz, params, initial_pitch_deg=p.initial_pitch_deg,
+                        initial_bias_dps=p.initial_bias_dps, obs_valid=p.valid)
 
 
 def pitch_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: KalmanParams):
     """The manual's 2-state KF (section 4.1.3) with physical noise ``params``, started from the quiet standing."""
     return kf_estimate(gyro_y_dps, acc_xz_g, fs_hz, saturated, params=params).pitch_deg
+
+
+def pitch_kf_prepared(prepared: PreparedInputs, *, params: KalmanParams):
+    """:func:`pitch_kf` on prepared inputs (:func:`prepare_inputs`): pitch (deg), shape (n,), bit-identical."""
+    return kf_estimate_prepared(prepared, params=params).pitch_deg
 
 
 def intensity_input_g(acc_xz_g) -> np.ndarray:
@@ -165,20 +292,31 @@ def intensity_mask(acc_xz_g, threshold_db: float = LEG_FSD_THRESHOLD_DB):
 
 
 def pitch_gated_kf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: GatedKalmanParams):
-    """The KF gated by the FSD intensity detector (:data:`LEG_FSD_THRESHOLD_DB`): ``params.calm`` / ``params.intense``."""
+    """The KF gated by the FSD intensity detector (:data:`LEG_FSD_THRESHOLD_DB`): ``params.calm``/``params.intense``."""
     _checks.instance("params", params, GatedKalmanParams)
-    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
-    z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
-    return gated_kalman_pitch(w, z, fs_hz, intensity_mask(a), params, initial_pitch_deg=_initial_pitch(a, fs_hz),
-                              initial_bias_dps=initial_bias_dps(w, fs_hz, a), obs_valid=_valid(a, saturated)).pitch_deg
+    return pitch_gated_kf_prepared(prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated), params=params)
+
+
+def pitch_gated_kf_prepared(prepared: PreparedInputs, *, params: GatedKalmanParams):
+    """:func:`pitch_gated_kf` on prepared inputs (:func:`prepare_inputs`): pitch (deg), shape (n,), bit-identical."""
+    _checks.instance("params", params, GatedKalmanParams)
+    p = _prepared(prepared)
+    return gated_kalman_pitch(p.gyro_y_dps, p.acc_pitch_deg, p.fs_hz, p.intense, params,
+                              initial_pitch_deg=p.initial_pitch_deg, initial_bias_dps=p.initial_bias_dps,
+                              obs_valid=p.valid).pitch_deg
+
+
+def _smoother_sd(rate_filled_dps, norm_deviation_g, params: SmootherParams):
+    """:func:`smoother_obs_noise_deg` from the NaN-filled rate and ``| |a| - 1 |`` (deg, shape (n,))."""
+    sd = deviation_obs_noise_deg(norm_deviation_g, params.kalman.acc_noise_deg, params.norm_gain_deg_per_g)
+    return np.sqrt(sd ** 2 + (params.rate_gain_deg_per_dps * rate_filled_dps) ** 2)
 
 
 def smoother_obs_noise_deg(gyro_y_dps, acc_xz_g, params: SmootherParams):
     """Per-sample observation SD of the smoother: base, ``|a|`` deviation and rate terms (deg)."""
     _checks.instance("params", params, SmootherParams)
     w = np.nan_to_num(np.asarray(gyro_y_dps, dtype=float))
-    sd = acc_norm_obs_noise_deg(acc_xz_g, params.kalman.acc_noise_deg, params.norm_gain_deg_per_g)
-    return np.sqrt(sd ** 2 + (params.rate_gain_deg_per_dps * w) ** 2)
+    return _smoother_sd(w, acc_norm_deviation_g(acc_xz_g), params)
 
 
 def pitch_smoother(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: SmootherParams):
@@ -193,16 +331,20 @@ def pitch_smoother(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: Smoot
 
     .. math:: \\sigma_k = \\sqrt{\\sigma_0^2 + (c_a\\,||a_k| - 1|)^2 + (c_\\omega\\,\\omega_k)^2}
 
-    and samples of a saturated accelerometer are not used.
+    and samples of a saturated accelerometer are not used. The same as
+    :func:`pitch_smoother_prepared` on :func:`prepare_inputs` of the inputs.
     """
     _checks.instance("params", params, SmootherParams)
-    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
-    z = leg_pitch_from_acc_deg(a[:, 0], a[:, 1])
-    sd = smoother_obs_noise_deg(w, a, params)
-    ok = _valid(a, saturated)
-    sd = np.where(ok, sd, np.nan)
-    return smooth_pitch(w, z, fs_hz, params.kalman, obs_noise_deg=sd, initial_pitch_deg=_initial_pitch(a, fs_hz),
-                        initial_bias_dps=initial_bias_dps(w, fs_hz, a)).pitch_deg
+    return pitch_smoother_prepared(prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated), params=params)
+
+
+def pitch_smoother_prepared(prepared: PreparedInputs, *, params: SmootherParams):
+    """:func:`pitch_smoother` on prepared inputs (:func:`prepare_inputs`): pitch (deg), shape (n,), bit-identical."""
+    _checks.instance("params", params, SmootherParams)
+    p = _prepared(prepared)
+    sd = np.where(p.valid, _smoother_sd(p.rate_filled_dps, p.acc_norm_deviation_g, params), np.nan)
+    return smooth_pitch(p.gyro_y_dps, p.acc_pitch_deg, p.fs_hz, params.kalman, obs_noise_deg=sd,
+                        initial_pitch_deg=p.initial_pitch_deg, initial_bias_dps=p.initial_bias_dps).pitch_deg
 
 
 def pitch_inertial(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: InertialParams):
@@ -234,16 +376,23 @@ def pitch_inertial(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: Inert
     :math:`\delta = \operatorname{atan2}(\bar a_x, \bar a_z)`, which is
     removed; a few iterations (:data:`INERTIAL_ITERATIONS`) converge. This is the idea of vqf's filtering
     in an almost inertial frame, done offline with a zero-phase filter.
-    Saturated accelerometer samples are interpolated over.
+    Saturated accelerometer samples are interpolated over. The same as
+    :func:`pitch_inertial_prepared` on :func:`prepare_inputs` of the inputs.
     """
     _checks.instance("params", params, InertialParams)
+    return pitch_inertial_prepared(prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated), params=params)
+
+
+def pitch_inertial_prepared(prepared: PreparedInputs, *, params: InertialParams):
+    """:func:`pitch_inertial` on prepared inputs (:func:`prepare_inputs`): pitch (deg), shape (n,), bit-identical."""
+    _checks.instance("params", params, InertialParams)
+    p = _prepared(prepared)
     tau_s = params.tau_s
-    w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
-    theta = integrate_trapezoid(np.nan_to_num(w) - initial_bias_dps(w, fs_hz, a), fs_hz,
-                                initial_deg=_initial_pitch(a, fs_hz))
-    good = _valid(a, saturated)
+    w, a, fs_hz = p.gyro_y_dps, p.acc_xz_g, p.fs_hz
+    theta = p.inertial_start_deg
+    good = p.valid
     if good.sum() < 2:
-        return theta
+        return theta.copy()  # a new array, as ever: the prepared one stays as it is
     sos = scipy.signal.butter(2, min(1.0 / (2 * np.pi * tau_s), 0.4 * fs_hz), fs=fs_hz, output="sos")
     idx = np.arange(w.size)
     for _ in range(INERTIAL_ITERATIONS):

@@ -56,9 +56,10 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-from gaitwatch_lib.orientation.leg_estimators import (INERTIAL_ITERATIONS, LEG_FSD_THRESHOLD_DB, initial_bias_dps,
-    intensity_mask, pitch_acc, pitch_gated_kf, pitch_gyro, pitch_inertial, pitch_kf, pitch_lab_kf, pitch_mekf,
-    pitch_smoother, pitch_vqf, smoother_obs_noise_deg)
+from gaitwatch_lib.orientation.leg_estimators import (INERTIAL_ITERATIONS, LEG_FSD_THRESHOLD_DB, PreparedInputs,
+    initial_bias_dps, intensity_mask, pitch_acc, pitch_gated_kf, pitch_gated_kf_prepared, pitch_gyro, pitch_inertial,
+    pitch_inertial_prepared, pitch_kf, pitch_kf_prepared, pitch_lab_kf, pitch_mekf, pitch_smoother,
+    pitch_smoother_prepared, pitch_vqf, prepare_inputs, smoother_obs_noise_deg)
 from gaitwatch_lib.orientation.methods import LEG, load_params, method as registered, names, tuned_methods
 from gaitwatch_lib.orientation.params import PARAMS_DIR, InertialParams, SmootherParams
 from gaitwatch_lib.orientation.pitch.kalman import GatedKalmanParams, KalmanParams
@@ -67,7 +68,8 @@ from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
 
 __all__ = [
     "METHODS", "FROZEN_PARAMS", "LEGS_PARAMS_FILE", "LEGS_FILE_METHODS", "LEG_KF", "LEG_GATED", "LEG_SMOOTHER",
-    "LEG_INERTIAL", "LEG_MEKF", "leg_pitch", "KalmanParams", "GatedKalmanParams", "SmootherParams", "InertialParams",
+    "LEG_INERTIAL", "LEG_MEKF", "leg_pitch", "leg_pitch_prepared", "prepare_inputs", "PreparedInputs",
+    "PREPARED_METHODS", "KalmanParams", "GatedKalmanParams", "SmootherParams", "InertialParams",
     "MekfParams",
     "pitch_acc", "pitch_gyro", "pitch_lab_kf", "pitch_kf", "pitch_gated_kf", "pitch_smoother", "pitch_inertial",
     "pitch_mekf", "pitch_vqf", "initial_bias_dps", "intensity_mask", "smoother_obs_noise_deg",
@@ -94,6 +96,10 @@ LEG_GATED: GatedKalmanParams = FROZEN_PARAMS["gated-kf"]
 LEG_SMOOTHER: SmootherParams = FROZEN_PARAMS["smoother"]
 LEG_INERTIAL: InertialParams = FROZEN_PARAMS["inertial"]
 LEG_MEKF: MekfParams = FROZEN_PARAMS["mekf"]
+#: Method -> its estimator on prepared inputs (:func:`~gaitwatch_lib.orientation.leg_estimators.prepare_inputs`),
+#: bit-identical to the registry's function: the tuned methods, which a search runs many times on the same inputs.
+PREPARED_METHODS = MappingProxyType({"kf": pitch_kf_prepared, "gated-kf": pitch_gated_kf_prepared,
+                                     "smoother": pitch_smoother_prepared, "inertial": pitch_inertial_prepared})
 
 
 def leg_pitch(method: str, gyro_y_dps, acc_xz_g, fs_hz, saturated=None, params=None):
@@ -135,3 +141,43 @@ def leg_pitch(method: str, gyro_y_dps, acc_xz_g, fs_hz, saturated=None, params=N
         return m.function(gyro_y_dps, acc_xz_g, fs_hz, saturated=saturated)
     p = FROZEN_PARAMS[method] if params is None else m.check_params(params)
     return m.function(gyro_y_dps, acc_xz_g, fs_hz, saturated=saturated, params=p)
+
+
+def leg_pitch_prepared(method: str, prepared: PreparedInputs, params=None):
+    """:func:`leg_pitch` on a segment's prepared inputs: the same pitch, bit for bit (deg).
+
+    For running a method many times on the same segment with other
+    parameters (a tuning): what does not depend on the parameters is
+    computed once, in ``prepared``.
+
+    Parameters
+    ----------
+    method : str
+        A leg method of the registry (:data:`METHODS`); those of
+        :data:`PREPARED_METHODS` use ``prepared``'s kept values, the others run
+        as :func:`leg_pitch` on its inputs.
+    prepared : PreparedInputs
+        From :func:`~gaitwatch_lib.orientation.leg_estimators.prepare_inputs`
+        (the rate, accelerometer, sampling rate and saturated samples).
+    params : parameter object, optional
+        As :func:`leg_pitch`.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Pitch (deg), equal (``np.array_equal``) to :func:`leg_pitch` on the same inputs.
+
+    Raises
+    ------
+    ValueError
+        As :func:`leg_pitch`; ``prepared`` not a :class:`PreparedInputs`.
+    """
+    if not isinstance(prepared, PreparedInputs):
+        raise ValueError(f"prepared must be a PreparedInputs (prepare_inputs), got {type(prepared).__name__}")
+    function = PREPARED_METHODS.get(method)
+    if function is None:
+        return leg_pitch(method, prepared.gyro_y_dps, prepared.acc_xz_g, prepared.fs_hz,
+                         saturated=prepared.saturated, params=params)
+    m = registered(method, LEG)
+    p = FROZEN_PARAMS[method] if params is None else m.check_params(params)
+    return function(prepared, params=p)

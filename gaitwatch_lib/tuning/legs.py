@@ -27,6 +27,15 @@ gyro noise is held at its physical (data-sheet) value and the others are
 tuned. The objective is the mean RMSE (degrees) over a trial's segments
 against Qualisys after the static alignment, as the reports score it
 (:func:`trial_score`).
+
+Every search evaluates the method on every segment of its trials hundreds
+of times; what does not depend on the parameters (the checked inputs, the
+accelerometer angle, the initial state, the valid samples, ...) is computed
+once per segment and call of :func:`tune`, :func:`leave_one_out` or
+:func:`optimise_each`
+(:func:`~gaitwatch_lib.orientation.leg_pitch.leg_pitch_prepared`, bit-identical
+to :func:`~gaitwatch_lib.orientation.leg_pitch.leg_pitch`), and dropped when
+the call returns.
 """
 
 from __future__ import annotations
@@ -36,7 +45,8 @@ import tempfile
 import numpy as np
 
 from gaitwatch_lib.device.profile import default_profile
-from gaitwatch_lib.orientation.leg_pitch import FROZEN_PARAMS, LEGS_FILE_METHODS, leg_pitch
+from gaitwatch_lib.orientation.leg_pitch import (FROZEN_PARAMS, LEGS_FILE_METHODS, leg_pitch, leg_pitch_prepared,
+    prepare_inputs)
 from gaitwatch_lib.orientation.methods import LEG, method as registered, tuned_methods
 from gaitwatch_lib.orientation.params import flatten, rebuild
 from gaitwatch_lib.simulate.study import simulate_study
@@ -75,15 +85,48 @@ def trial_score(tv, method: str, params=None) -> float:
         it; :func:`~gaitwatch_lib.validation.metrics.rmse_deg`); NaN if no
         segment has a sample to score.
     """
-    scores = segment_scores(tv, method, params)
+    return _trial_score(tv, method, params, None)
+
+
+def _trial_score(tv, method, params, prepared) -> float:
+    """:func:`trial_score`, on the segments' prepared inputs if ``prepared`` (see :func:`_segment_scores`)."""
+    scores = _segment_scores(tv, method, params, prepared)
     return float(np.mean(list(scores.values()))) if scores else float("nan")
 
 
 def segment_scores(tv, method: str, params=None) -> dict:
     """Per segment: the RMSE against Qualisys (deg) after the static alignment (see :func:`trial_score`)."""
+    return _segment_scores(tv, method, params, None)
+
+
+def _prepare_segments(validations) -> dict:
+    """``id(tv)`` -> segment -> its prepared inputs (``leg_pitch.prepare_inputs``), for one call's searches.
+
+    Keyed by identity: the caller holds the trials for as long as it uses the
+    result, which it drops when it returns (no cache outlives a call). A
+    segment whose inputs cannot be prepared gets None: it runs the plain way,
+    which raises where and as it always did.
+    """
+    return {id(tv): {seg: _prepare_one(sv, tv.fs_hz) for seg, sv in tv.segments.items()} for tv in validations}
+
+
+def _prepare_one(sv, fs_hz):
+    try:
+        return prepare_inputs(sv.gyro_y_dps, sv.acc_xz_g, fs_hz, sv.acc_saturated)
+    except ValueError:
+        return None
+
+
+def _segment_scores(tv, method, params, prepared) -> dict:
+    """:func:`segment_scores`; with ``prepared`` (from :func:`_prepare_segments`) on the prepared inputs: the same."""
     scores = {}
+    segs = {} if prepared is None else prepared[id(tv)]
     for seg, sv in tv.segments.items():
-        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params)
+        prep = segs.get(seg)
+        if prep is None:
+            est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params)
+        else:
+            est = leg_pitch_prepared(method, prep, params=params)
         try:
             scores[seg] = rmse_deg(est, sv.reference_deg, offset_from=tv.quiet)
         except ValueError:  # no finite sample in this segment
@@ -115,7 +158,12 @@ def robust_trial_score(tv, method: str, params, kf_scores: dict, margin_deg: flo
     kf_scores : dict segment -> float
         :func:`segment_scores` of ``"kf"`` (its frozen or freshly tuned parameters) on ``tv``.
     """
-    scores = segment_scores(tv, method, params)
+    return _robust_trial_score(tv, method, params, kf_scores, margin_deg, penalty_per_deg, None)
+
+
+def _robust_trial_score(tv, method, params, kf_scores, margin_deg, penalty_per_deg, prepared) -> float:
+    """:func:`robust_trial_score`, on the segments' prepared inputs if ``prepared`` (see :func:`_segment_scores`)."""
+    scores = _segment_scores(tv, method, params, prepared)
     if not scores:
         return float("nan")
     return float(np.mean([r + penalty_per_deg * max(0.0, r - kf_scores.get(seg, np.inf) - margin_deg)
@@ -172,18 +220,24 @@ def tune(method: str, validations, start=None, max_evaluations: int = 400, kf_pa
     """
     m = _method(method)
     vals = list(validations)
+    return _tune(m, method, vals, start, max_evaluations, kf_params, from_bounds_centre, _prepare_segments(vals))
+
+
+def _tune(m, method, vals, start, max_evaluations, kf_params, from_bounds_centre, prepared) -> tuple:
+    """:func:`tune` of the registry's method ``m`` on the list ``vals``, prepared (:func:`_prepare_segments`)."""
     starts = [FROZEN_PARAMS[method] if start is None else start]
     if from_bounds_centre:
         starts.append(bounds_centre(method))
     best = None
     if kf_params is not None and method != "kf":
-        kf = {tv.trial_id: segment_scores(tv, "kf", kf_params) for tv in vals}
+        kf = {tv.trial_id: _segment_scores(tv, "kf", kf_params, prepared) for tv in vals}
 
         def objective(tv, p):
-            return robust_trial_score(tv, method, p, kf[tv.trial_id])
+            return _robust_trial_score(tv, method, p, kf[tv.trial_id], ROBUST_TRAINING_MARGIN_DEG,
+                                       ROBUST_PENALTY_PER_DEG, prepared)
     else:
         def objective(tv, p):
-            return trial_score(tv, method, p)
+            return _trial_score(tv, method, p, prepared)
     for s0 in starts:
         out = tune_method(m, s0, objective, vals, max_evaluations=max_evaluations)
         if best is None or out[1].mean < best[1].mean - 1e-9:
@@ -210,12 +264,14 @@ def leave_one_out(method: str, validations, max_evaluations: int = 400) -> list[
     folds = list(dict.fromkeys(key(tv) for tv in vals))
     if len(folds) < 2:
         raise ValueError(f"leave_one_out needs at least 2 trials or subjects; got {len(folds)}")
+    m = _method(method)
+    prepared = _prepare_segments(vals)
     params = {}
     for f in folds:
         train = [tv for tv in vals if key(tv) != f]
-        params[f] = tune(method, train, max_evaluations=max_evaluations)[0]
+        params[f] = _tune(m, method, train, None, max_evaluations, None, False, prepared)[0]
     return [{"trial": tv.trial_id, "fold": key(tv), "params": params[key(tv)],
-             "rmse_deg": trial_score(tv, method, params[key(tv)])} for tv in vals]
+             "rmse_deg": _trial_score(tv, method, params[key(tv)], prepared)} for tv in vals]
 
 
 def optimise_each(method: str, validations, max_evaluations: int = 400) -> list[dict]:
@@ -229,9 +285,14 @@ def optimise_each(method: str, validations, max_evaluations: int = 400) -> list[
     m = _method(method)
     out = []
     for tv in validations:
-        params, _res = optimise_method_per_trial(m, FROZEN_PARAMS[method], lambda t, p: trial_score(t, method, p),
-                                                 tv, max_evaluations=max_evaluations)
-        out.append({"trial": tv.trial_id, "params": params, "rmse_deg": trial_score(tv, method, params)})
+        prepared = _prepare_segments([tv])  # this trial's only: dropped before the next one's
+
+        def objective(t, p):
+            return _trial_score(t, method, p, prepared)
+
+        params, _res = optimise_method_per_trial(m, FROZEN_PARAMS[method], objective, tv,
+                                                 max_evaluations=max_evaluations)
+        out.append({"trial": tv.trial_id, "params": params, "rmse_deg": objective(tv, params)})
     return out
 
 

@@ -603,7 +603,9 @@ DEFAULT_GATED = GatedKalmanParams(gyro_noise_dps=1.0, bias_walk_dps_per_s=0.1, c
 def gated_kalman_pitch(gyro_dps, acc_pitch_deg, fs_hz, intense, params: GatedKalmanParams = DEFAULT_GATED, *,
                        initial_pitch_deg=None, initial_bias_dps=0.0, initial_bias_sd_dps=1.0, obs_valid=None,
                        smooth=False) -> PitchEstimate:
-    """Gated Kalman filter: parameters switched by a motion-intensity mask (docs/lab-orientation.md, "The gated Kalman filter").
+    """Gated Kalman filter: parameters switched by a motion-intensity mask.
+
+    See docs/lab-orientation.md, "The gated Kalman filter".
 
     Parameters
     ----------
@@ -771,11 +773,20 @@ def acc_norm_obs_noise_deg(acc_g, base_deg, norm_gain_deg_per_g):
     >>> print(acc_norm_obs_noise_deg([[0, 0, 1.0], [0, 0, 1.5]], 2.0, 40.0).round(2))
     [ 2.  20.1]
     """
+    return deviation_obs_noise_deg(acc_norm_deviation_g(acc_g), base_deg, norm_gain_deg_per_g)
+
+
+def acc_norm_deviation_g(acc_g) -> np.ndarray:
+    """``| |a| - 1 |`` (g), shape (n,), of ``acc_g`` (g, shape (n, 3) or (n, 2)): :func:`acc_norm_obs_noise_deg`'s."""
     a = np.asarray(acc_g, dtype=float)
     if a.ndim != 2 or a.shape[1] not in (2, 3):
         raise ValueError(f"acc_g must have shape (n, 3) or (n, 2), got {a.shape}")
+    return np.abs(np.linalg.norm(a, axis=1) - 1.0)
+
+
+def deviation_obs_noise_deg(norm_deviation_g, base_deg, norm_gain_deg_per_g) -> np.ndarray:
+    """:func:`acc_norm_obs_noise_deg` (deg, shape (n,)) from its :func:`acc_norm_deviation_g` (g, shape (n,))."""
     s0 = _checks.positive("base_deg", base_deg)
     c = _checks.nonnegative("norm_gain_deg_per_g", norm_gain_deg_per_g)
-    dev = np.abs(np.linalg.norm(a, axis=1) - 1.0)
-    return np.sqrt(s0 * s0 + (c * dev) ** 2)
+    return np.sqrt(s0 * s0 + (c * np.asarray(norm_deviation_g, dtype=float)) ** 2)
 
