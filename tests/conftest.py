@@ -10,7 +10,10 @@ import os
 
 import pytest
 
-from gaitwatch_lib.paths import shared_dir
+from gaitwatch_lib.paths import default_study_manifest, shared_dir
+from gaitwatch_lib.reports import pipeline
+from gaitwatch_lib.reports.jobs import study_jobs
+from gaitwatch_lib.study_manifest import load_study
 
 
 def require_real(relative: str):
@@ -28,3 +31,15 @@ def require_real(relative: str):
 def real_data():
     """The :func:`require_real` function, as a fixture."""
     return require_real
+
+
+@pytest.fixture(scope="session")
+def built_reports(tmp_path_factory):
+    """The default study built as `gaitwatch reports` builds it: worker processes, warm kernels, stored results."""
+    out = tmp_path_factory.mktemp("reports")
+    manifest = default_study_manifest()
+    with pipeline.open_executor(2) as (executor, slots):
+        outcome = pipeline.build(study_jobs(), out, executor, slots, force=True, study=load_study(manifest),
+                                 manifest=manifest)
+    assert not outcome.summary_error, outcome.summary_error
+    return out, outcome.results

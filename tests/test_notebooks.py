@@ -20,7 +20,7 @@ import pytest
 
 from gaitwatch_lib.reports import reference as reference_outputs, runner as reports
 from gaitwatch_lib.paths import REPO_ROOT, notebooks_dir
-from gaitwatch_lib.reports.jobs import after_reports, study_jobs
+from gaitwatch_lib.reports.jobs import after_reports
 
 NOTEBOOKS = sorted(notebooks_dir().glob("*.ipynb"))
 MAX_CODE_LINES = 16  # notebooks narrate and call the library; algorithms live in gaitwatch_lib
@@ -69,15 +69,6 @@ def test_notebook_hygiene(path):
             f"cell {i} defines a function: algorithms belong in gaitwatch_lib"
 
 
-@pytest.fixture(scope="session")
-def built_reports(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reports")
-    jobs = study_jobs()
-    results = reports.run_jobs(jobs, out, workers=2, force=True)
-    after_reports(results, out)  # summary.csv and paper/, as `gaitwatch reports` writes them
-    return out, results
-
-
 def test_every_report_builds(built_reports):
     out, results = built_reports
     failed = {r.job.name: r.error[-3000:] for r in results if r.status != "built"}
@@ -113,6 +104,18 @@ def test_outputs_equal_the_reviewed_reference(built_reports):
     diffs = reference_outputs.diff_outputs(built, reference)
     assert not diffs, ("results differ from tests/reference/ (if intended: `gaitwatch reference update`):\n"
                        + "".join(diffs)[:8000])
+
+
+def test_study_run_outputs_equal_the_one_process_computation(built_reports, tmp_path):
+    """summary.csv and series/ from the workers' parts (pipeline) are byte-identical to one process computing
+    everything (summary_frame: validate_study, leave_one_out, optimise_each)."""
+    out, results = built_reports
+    after_reports(results, tmp_path, force=True)
+    assert (tmp_path / "summary.csv").read_bytes() == (out / "summary.csv").read_bytes()
+    ours = sorted(p.name for p in (out / "series").glob("*.csv"))
+    assert ours and ours == sorted(p.name for p in (tmp_path / "series").glob("*.csv"))
+    for name in ours:
+        assert (tmp_path / "series" / name).read_bytes() == (out / "series" / name).read_bytes(), name
 
 
 def test_reference_diff_names_the_changed_number(tmp_path):

@@ -12,7 +12,7 @@ import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
 from gaitwatch_lib.paths import REPO_ROOT
-from gaitwatch_lib.reports import runner as reports
+from gaitwatch_lib.reports import pipeline, runner as reports
 from gaitwatch_lib.reports.provenance import record, sha256_file
 
 
@@ -89,9 +89,15 @@ def test_failed_notebook_is_reported(tmp_path, monkeypatch):
     nb = new_notebook(metadata={"kernelspec": {"name": "gaitwatch", "display_name": "x", "language": "python"}})
     nb.cells = [new_code_cell("raise ValueError('bad input file x.mat')")]
     nbformat.write(nb, nbdir / "f.ipynb")
-    monkeypatch.setattr(reports, "notebooks_dir", lambda: nbdir)
-    (res,) = reports.run_jobs([reports.ReportJob("f.ipynb", "f")], tmp_path / "out")
+    # the job runs in a worker process: the notebook is named by its absolute path, not a patched folder
+    ok = new_notebook(metadata=nb.metadata)
+    ok.cells = [new_code_cell("print('fine')")]
+    nbformat.write(ok, nbdir / "ok.ipynb")
+    res, fine = pipeline.run_jobs([reports.ReportJob(str(nbdir / "f.ipynb"), "f"),
+                                   reports.ReportJob(str(nbdir / "ok.ipynb"), "ok")], tmp_path / "out", workers=1)
     assert res.status == "failed" and "bad input file x.mat" in res.error
+    assert fine.status == "built", "a failed notebook does not stop the next one (its kernel is replaced)"
+    assert "fine" in (tmp_path / "out" / "ok.html").read_text()
 
 
 def test_one_ctrl_c_stops_a_study_run_within_seconds(tmp_path):

@@ -17,6 +17,7 @@ Command (:mod:`gaitwatch_lib.cli.bench.study`)::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -63,12 +64,20 @@ def tree_rss_mb(pid: int) -> float | None:
     return total / 1e6
 
 
-def run_timed(manifest, out_dir, workers: int, sample_s: float = 0.2) -> dict:
-    """``gaitwatch study run MANIFEST --out OUT --workers W --force`` in a fresh process: seconds, peak MB, status."""
+def run_timed(manifest, out_dir, workers: int, sample_s: float = 0.2, pythonpath: str | None = None) -> dict:
+    """``gaitwatch study run MANIFEST --out OUT --workers W --force`` in a fresh process: seconds, peak MB, status.
+
+    ``pythonpath``: a library checkout to run instead of this one (put first
+    on ``PYTHONPATH``; the notebooks' kernels inherit it).
+    """
     cmd = [sys.executable, "-m", "gaitwatch_lib", "study", "run", str(manifest), "--out", str(out_dir),
            "--workers", str(workers), "--force"]
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = str(pythonpath) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                            cwd=str(pythonpath) if pythonpath else None)
     peak = [0.0]
     done = threading.Event()
 
@@ -89,52 +98,106 @@ def run_timed(manifest, out_dir, workers: int, sample_s: float = 0.2) -> dict:
             "exit": proc.returncode, "stderr_tail": err[-500:] if proc.returncode else ""}
 
 
+@contextlib.contextmanager
+def checkout(rev: str):
+    """A temporary git worktree of ``rev`` of this repository (removed afterwards); yields ``(path, commit)``.
+
+    Raises
+    ------
+    ValueError
+        ``rev`` is not a commit of this repository.
+    """
+    from gaitwatch_lib.paths import REPO_ROOT
+
+    found = subprocess.run(["git", "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}"], cwd=REPO_ROOT,
+                           capture_output=True, text=True)
+    if found.returncode:
+        raise ValueError(f"against={rev!r}: not a commit of {REPO_ROOT}")
+    commit = found.stdout.strip()
+    with tempfile.TemporaryDirectory(prefix="gaitwatch-bench-rev-") as tmp:
+        path = Path(tmp) / "checkout"
+        subprocess.run(["git", "worktree", "add", "--detach", "--quiet", str(path), commit], cwd=REPO_ROOT,
+                       check=True, capture_output=True)
+        try:
+            yield path, commit
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(path)], cwd=REPO_ROOT, capture_output=True)
+
+
+def _study_of(n, base: Path, seed: int):
+    from gaitwatch_lib.paths import default_study_manifest
+    from gaitwatch_lib.simulate.study import simulate_study
+    from gaitwatch_lib.study_manifest import load_study
+
+    if n == "default":
+        return load_study(default_study_manifest())
+    subjects, tpe = study_shape(int(n))
+    return simulate_study(base / f"study_{n}", seed=seed, n_subjects=subjects, trials_per_experiment=tpe)
+
+
 def bench_study(trials=(5, 10, 20, 40), workers: int = 2, seed: int = 5, baseline_workers: int | None = 1,
-                work_dir=None) -> list[dict]:
-    """Time a study run per size with ``workers`` and (side by side) ``baseline_workers``.
+                work_dir=None, against: str | None = None) -> list[dict]:
+    """Time a study run per size with ``workers``, and side by side ``baseline_workers`` and an older revision.
 
     Parameters
     ----------
-    trials : sequence of int, default (5, 10, 20, 40)
-        Study sizes (multiples of 5).
+    trials : sequence of int or "default", default (5, 10, 20, 40)
+        Study sizes (multiples of 5), or ``"default"``: the default study
+        (``data/default_study``, what ``gaitwatch reports`` builds).
     workers : int, default 2
     seed : int, default 5
         Seed of the simulated studies.
     baseline_workers : int or None, default 1
-        The comparison column; None: no baseline run.
+        A comparison column with this many workers; None: none.
     work_dir : path, optional
         Where the studies and outputs go (default: a temporary folder, removed).
+    against : str, optional
+        A git revision of this repository (e.g. the commit before a change):
+        the same command, with ``workers``, run with that revision's library
+        and notebooks (a temporary worktree), and its ``summary.csv``
+        compared byte for byte with this checkout's.
 
     Returns
     -------
     list of dict
-        Per size and worker count: ``trials``, ``workers``, ``seconds``,
-        ``trials_per_min``, ``peak_mb``, ``exit``.
+        Per size and run: ``trials``, ``run`` (``"workers"``, ``"baseline"``,
+        ``"against"``), ``workers``, ``seconds``, ``trials_per_min``,
+        ``peak_mb``, ``exit``, ``stderr_tail``, and for ``"against"``
+        ``summary_identical`` (bool) and ``commit``.
     """
-    from gaitwatch_lib.simulate.study import simulate_study
-
     rows = []
-    with tempfile.TemporaryDirectory(prefix="gaitwatch-bench-study-") as tmp:
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="gaitwatch-bench-study-"))
         base = Path(work_dir) if work_dir else Path(tmp)
+        old = stack.enter_context(checkout(against)) if against else None
         for n in trials:
-            subjects, tpe = study_shape(int(n))
-            study = simulate_study(base / f"study_{n}", seed=seed, n_subjects=subjects, trials_per_experiment=tpe)
-            for w in [workers] + ([baseline_workers] if baseline_workers else []):
-                r = run_timed(study.path, base / f"out_{n}_w{w}", w)
-                rows.append({"trials": len(study.trials), "workers": w, "seconds": r["seconds"],
-                             "trials_per_min": 60.0 * len(study.trials) / r["seconds"], "peak_mb": r["peak_mb"],
-                             "exit": r["exit"], "stderr_tail": r["stderr_tail"]})
+            study = _study_of(n, base, seed)
+            runs = [("workers", workers, None)] + ([("baseline", baseline_workers, None)] if baseline_workers else [])
+            runs += [("against", workers, old[0])] if old else []
+            for kind, w, path in runs:
+                out = base / f"out_{n}_{kind}"
+                r = run_timed(study.path, out, w, pythonpath=path)
+                row = {"trials": len(study.trials), "size": n, "run": kind, "workers": w, "seconds": r["seconds"],
+                       "trials_per_min": 60.0 * len(study.trials) / r["seconds"], "peak_mb": r["peak_mb"],
+                       "exit": r["exit"], "stderr_tail": r["stderr_tail"]}
+                if kind == "against":
+                    mine, theirs = base / f"out_{n}_workers" / "summary.csv", out / "summary.csv"
+                    row.update(commit=old[1][:10], summary_identical=mine.exists() and theirs.exists()
+                               and mine.read_bytes() == theirs.read_bytes())
+                rows.append(row)
     return rows
 
 
-def format_table(rows, workers: int, baseline_workers: int | None) -> str:
-    """Time, trials per minute and peak memory per size, ``workers`` beside ``baseline_workers``.
+def format_table(rows) -> str:
+    """Time, trials per minute and peak memory per size and run, side by side, with the ratios.
 
     Examples
     --------
-    >>> rows = [dict(trials=5, workers=2, seconds=60.0, trials_per_min=5.0, peak_mb=400.0, exit=0),
-    ...         dict(trials=5, workers=1, seconds=90.0, trials_per_min=3.3, peak_mb=380.0, exit=0)]
-    >>> print(format_table(rows, 2, 1).splitlines()[2])
+    >>> rows = [dict(trials=5, size=5, run="workers", workers=2, seconds=60.0, trials_per_min=5.0, peak_mb=400.0,
+    ...              exit=0),
+    ...         dict(trials=5, size=5, run="baseline", workers=1, seconds=90.0, trials_per_min=3.3, peak_mb=380.0,
+    ...              exit=0)]
+    >>> print(format_table(rows).splitlines()[3])
          5     60.0         5.0      400     90.0         3.3      380    1.50x
     """
     def cell(r):
@@ -144,24 +207,34 @@ def format_table(rows, workers: int, baseline_workers: int | None) -> str:
         flag = "" if r["exit"] == 0 else f" (exit {r['exit']})"
         return f"{r['seconds']:9.1f}{r['trials_per_min']:12.1f}{mb:>9s}{flag}"
 
-    sizes = list(dict.fromkeys(r["trials"] for r in rows))
+    kinds = [k for k in ("workers", "baseline", "against") if any(r["run"] == k for r in rows)]
+    first = {k: next(r for r in rows if r["run"] == k) for k in kinds}
+    names = {"workers": f"this checkout, {first['workers']['workers']} worker(s)" if "workers" in first else "",
+             "baseline": f"this checkout, {first['baseline']['workers']} worker(s)" if "baseline" in first else "",
+             "against": (f"commit {first['against']['commit']}, {first['against']['workers']} worker(s)"
+                         if "against" in first else "")}
     cols = f"{'s':>9s}{'trials/min':>12s}{'peak MB':>9s}"
-    head = f"{'trials':>6s}" + cols + (cols + f"{'speed-up':>9s}" if baseline_workers else "")
-    title = f"gaitwatch study run --force on simulated lab studies (simulating not timed): {workers} worker(s)"
-    if baseline_workers:
-        title += f", then {baseline_workers} worker(s)"
-    lines = [title, head]
+    head = f"{'trials':>6s}" + cols + "".join(cols + f"{'ratio':>9s}" for _ in kinds[1:])
+    if "against" in kinds:
+        head += "  summary.csv"
+    lines = ["gaitwatch study run --force (simulating not timed); ratio = its seconds / the first column's",
+             "columns: " + " | ".join(names[k] for k in kinds), head]
+    sizes = list(dict.fromkeys(r["size"] for r in rows))
     for n in sizes:
-        a = next((r for r in rows if r["trials"] == n and r["workers"] == workers), None)
-        line = f"{n:6d}{cell(a)}"
-        if baseline_workers:
-            b = next((r for r in rows if r["trials"] == n and r["workers"] == baseline_workers), None)
+        get = {k: next((r for r in rows if r["size"] == n and r["run"] == k), None) for k in kinds}
+        a = get[kinds[0]]
+        line = f"{(a or {}).get('trials', 0):6d}{cell(a)}"
+        for k in kinds[1:]:
+            b = get[k]
             ratio = f"{b['seconds'] / a['seconds']:.2f}x" if a and b else "-"
             line += f"{cell(b)}{ratio:>9s}"
-        lines.append(line)
-    if len(sizes) >= 2:
-        first = next(r for r in rows if r["trials"] == sizes[0] and r["workers"] == workers)
-        last = next(r for r in rows if r["trials"] == sizes[-1] and r["workers"] == workers)
-        lines.append(f"growth {sizes[0]} -> {sizes[-1]} trials ({workers} workers): time x"
-                     f"{last['seconds'] / first['seconds']:.2f} for trials x{sizes[-1] / sizes[0]:.0f}")
+        if "against" in kinds and get["against"] is not None:
+            line += "  identical" if get["against"].get("summary_identical") else "  DIFFERS"
+        lines.append(line + ("  (default study)" if n == "default" else ""))
+    numeric = [n for n in sizes if n != "default"]
+    if len(numeric) >= 2 and "workers" in kinds:
+        f = next(r for r in rows if r["size"] == numeric[0] and r["run"] == "workers")
+        la = next(r for r in rows if r["size"] == numeric[-1] and r["run"] == "workers")
+        lines.append(f"growth {f['trials']} -> {la['trials']} trials ({f['workers']} workers): time x"
+                     f"{la['seconds'] / f['seconds']:.2f} for trials x{la['trials'] / f['trials']:.0f}")
     return "\n".join(lines) + "\n"

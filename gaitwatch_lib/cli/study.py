@@ -42,7 +42,10 @@ def main(argv) -> int:
     p = sub.add_parser("run", help="build every report of a study")
     p.add_argument("manifest", help="the study's study.toml")
     p.add_argument("--out", default=None, help="output folder (default: reports/ or reports/<study>/)")
-    p.add_argument("--workers", type=int, default=2, help="reports built at once (default 2)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the jobs on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://10.0.0.5:8786); "
+                        "its workers must see the study and --out at the same paths (README: 'On a cluster')")
     p.add_argument("--force", action="store_true", help="rebuild reports even if nothing changed")
     p.add_argument("--only", default=None, help="comma-separated report names (as in the index)")
     p.add_argument("--json", action="store_true",
@@ -56,5 +59,5 @@ def main(argv) -> int:
     if args.action == "init":
         return _init(args)
     code = run_study(args.manifest, args.out, args.workers, args.force,
-                       only=args.only.split(",") if args.only else None, as_json=args.json)
+                     only=args.only.split(",") if args.only else None, as_json=args.json, scheduler=args.scheduler)
     return _end(code)

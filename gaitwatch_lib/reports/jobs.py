@@ -6,6 +6,7 @@ records; ``gaitwatch reports`` and ``gaitwatch study run`` execute them.
 
 from __future__ import annotations
 
+import html
 import re
 import sys
 import time
@@ -14,7 +15,8 @@ from pathlib import Path
 from gaitwatch_lib.reports.notebook import study_inputs
 from gaitwatch_lib.strict_json import dumps_strict
 from gaitwatch_lib.paths import REPO_ROOT, default_study_manifest, reports_dir, resolve
-from gaitwatch_lib.reports.runner import BuildInterrupted, ReportJob, kept_result, run_jobs, write_index
+from gaitwatch_lib.reports.pipeline import build, open_executor
+from gaitwatch_lib.reports.runner import BuildInterrupted, ReportJob, kept_result, write_index
 from gaitwatch_lib.study_manifest import load_study
 from gaitwatch_lib.reports.summary import write_study_outputs
 
@@ -55,9 +57,8 @@ def study_jobs(study_path=None) -> list[ReportJob]:
         jobs.append(ReportJob("orientation.ipynb", "orientation", {"study": study_param, "trial": first.id},
                               tuple(p for p in (first.gaitwatch, first.qualisys, first.truth) if p),
                               "Computing the orientation (ch. 4)", "Chapters"))
-        jobs.append(ReportJob("qualisys.ipynb", "qualisys", {"study": study_param},
-                              tuple(p for t in [_first_trial(st, "normal_gait")]
-                                    for p in (t.gaitwatch, t.qualisys, t.truth) if p),
+        jobs.append(ReportJob("qualisys.ipynb", "qualisys", {"study": study_param, "trial": first.id},
+                              tuple(p for p in (first.gaitwatch, first.qualisys, first.truth) if p),
                               "The Qualisys method: markers, gaps, synchronisation (ch. 5.1)", "Chapters"))
     for t in st.trials:
         trial_inputs = tuple(p for p in (t.gaitwatch, t.qualisys, t.truth) if p is not None)
@@ -120,8 +121,11 @@ def _json_report(study, out, results, seconds: float, status: str) -> dict:
 
 
 def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False, only=None,
-              as_json: bool = False) -> int:
+              as_json: bool = False, scheduler: str | None = None) -> int:
     """Build a study's reports (default: the default study into ``reports/``); return the exit status.
+
+    The work runs on ``workers`` local processes, or on the Dask cluster whose
+    scheduler is at ``scheduler`` (:mod:`gaitwatch_lib.reports.pipeline`).
 
     With ``as_json`` one JSON object on stdout lists every report's status
     (``built``, ``skipped``, ``failed``), the study's status (``complete``,
@@ -141,7 +145,9 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
     t0 = time.perf_counter()
     progress = _Progress(len(jobs))
     try:
-        results = run_jobs(jobs, out, workers=workers, force=force, progress=progress)
+        with open_executor(workers, scheduler) as (executor, slots):
+            outcome = build(jobs, out, executor, slots, force=force, progress=progress, study=study,
+                            manifest=manifest)
     except BuildInterrupted as stop:
         progress.close()
         done = {r.job.name: r for r in stop.results if r.status != "failed"}
@@ -158,7 +164,10 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
         return 130
     finally:
         progress.close()
-    extra = after_reports(results, out, manifest, force=force)
+    results, extra = outcome.results, outcome.summary_html
+    if outcome.summary_error:
+        extra = f"<p class='failed'>{html.escape(outcome.summary_error)}</p>"
+        print(outcome.summary_error, file=sys.stderr)
     done = {r.job.name: r for r in results}
     listed = [done.get(j.name) or kept_result(j, out) for j in all_jobs]
     write_index([r for r in listed if r is not None], out, title=f"{study.name}: GaitWatch validation reports",
@@ -174,5 +183,6 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
         print("failures:\n" + "\n".join(f"  {r.job.name}: {(r.error.strip().splitlines() or [''])[-1]}"
                                         for r in failed), file=sys.stderr)
     if as_json:
-        print(dumps_strict(_json_report(study, out, results, wall, "failed" if failed else "complete")))
-    return 1 if failed else 0
+        print(dumps_strict(_json_report(study, out, results, wall,
+                                        "failed" if failed or outcome.summary_error else "complete")))
+    return 1 if failed or outcome.summary_error else 0

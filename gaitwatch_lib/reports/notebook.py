@@ -72,3 +72,15 @@ def study_inputs(study) -> list:
     if study.device_profile != "default":
         files.append(study.device_profile)
     return files
+
+
+def trial_validation(trial, profile, methods=None, results: str = "", **options):
+    """A trial's validation for a report: loaded from ``results`` when a study run stored it, else computed.
+
+    See :func:`gaitwatch_lib.reports.trial_results.trial_validation` (the same
+    numbers either way; a stored result is used only when its key matches).
+    """
+    from gaitwatch_lib.orientation.leg_pitch import METHODS
+    from gaitwatch_lib.reports.trial_results import trial_validation as _trial_validation
+
+    return _trial_validation(trial, profile, METHODS if methods is None else methods, results, **options)

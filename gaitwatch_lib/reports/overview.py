@@ -88,9 +88,13 @@ def plot_manoeuvre(entry, profile, rec=None):
 
 
 def plot_cloud(xyz, title: str = "", max_points: int = 4000):
-    """3-D scatter of raw triaxial samples (every k-th sample, at most ``max_points``)."""
+    """3-D scatter of raw triaxial samples (every k-th sample, at most ``max_points``).
+
+    The time series of :func:`plot_manoeuvre` are drawn decimated to the
+    screen (:func:`gaitwatch_lib.figures.plot_channels`).
+    """
     xyz = np.asarray(xyz, dtype=float)
-    step = max(1, len(xyz) // max_points)
+    step = max(1, -(-len(xyz) // max_points))  # ceil: never more than max_points
     fig, _ = new_figure(1, 1, 4.5, 4.2)
     fig.clear()
     ax = fig.add_subplot(projection="3d")

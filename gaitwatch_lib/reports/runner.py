@@ -18,14 +18,11 @@ every report of the default study; ``reports/index.html`` links them.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import hashlib
 import html
 import json
-import queue
 import re
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -180,8 +177,27 @@ def _strip_summary_outputs(nb) -> None:
             cell.outputs = [o for o in cell.outputs if SUMMARY_MIME not in o.get("data", {})]
 
 
-def run_job(job: ReportJob, out_dir: Path, force: bool = False, timeout_s: int = 600) -> ReportResult:
-    """Execute one notebook and write ``<name>.ipynb``, ``<name>.html`` and ``<name>.json``."""
+def is_current(job: ReportJob, out_dir: Path):
+    """The report built earlier from the same notebook, parameters, inputs and library, or None."""
+    out_dir = Path(out_dir)
+    html_path, meta_path = out_dir / f"{job.name}.html", out_dir / f"{job.name}.json"
+    if not (html_path.exists() and meta_path.exists()):
+        return None
+    try:
+        meta = json.loads(meta_path.read_text())
+        if meta.get("cache_key") == _cache_key(job):
+            return ReportResult(job, html_path, "skipped", summary=meta.get("summary", {}))
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def run_job(job: ReportJob, out_dir: Path, force: bool = False, timeout_s: int = 600, kernel=None) -> ReportResult:
+    """Execute one notebook and write ``<name>.ipynb``, ``<name>.html`` and ``<name>.json``.
+
+    ``kernel``: a :class:`~gaitwatch_lib.reports.kernels.WarmKernel` to run it
+    in (the study run's workers pass theirs); default a fresh kernel.
+    """
     import nbformat
     import papermill
 
@@ -189,20 +205,20 @@ def run_job(job: ReportJob, out_dir: Path, force: bool = False, timeout_s: int =
     html_path = out_dir / f"{job.name}.html"
     meta_path = out_dir / f"{job.name}.json"
     key = _cache_key(job)
-    if not force and html_path.exists() and meta_path.exists():
-        try:
-            meta = json.loads(meta_path.read_text())
-            if meta.get("cache_key") == key:
-                return ReportResult(job, html_path, "skipped", summary=meta.get("summary", {}))
-        except (OSError, ValueError):
-            pass
+    if not force:
+        kept = is_current(job, out_dir)
+        if kept is not None:
+            return kept
     t0 = time.perf_counter()
     nb_in = notebooks_dir() / job.notebook
     try:
-        nb = papermill.execute_notebook(
-            str(nb_in), None, parameters=dict(job.parameters), kernel_name=KERNEL_NAME,
-            cwd=str(notebooks_dir()), progress_bar=False, log_output=False,
-            execution_timeout=timeout_s, report_mode=False)
+        if kernel is not None:
+            nb = kernel.execute(nb_in, job.parameters, timeout_s)
+        else:
+            nb = papermill.execute_notebook(
+                str(nb_in), None, parameters=dict(job.parameters), kernel_name=KERNEL_NAME,
+                cwd=str(notebooks_dir()), progress_bar=False, log_output=False,
+                execution_timeout=timeout_s, report_mode=False)
     except Exception as exc:  # papermill raises PapermillExecutionError with the cell's traceback
         return ReportResult(job, html_path, "failed", time.perf_counter() - t0, error=str(exc)[-4000:])
     summary = _extract_summary(nb)
@@ -232,85 +248,12 @@ def kept_result(job: ReportJob, out_dir) -> ReportResult | None:
     return ReportResult(job, html_path, "kept", summary=summary)
 
 
-def run_jobs(jobs, out_dir=None, workers: int = 2, force: bool = False, progress=None) -> list[ReportResult]:
-    """Build reports in parallel threads; each notebook runs in its own kernel process.
-
-    Returns the results in the order of ``jobs``. Failures do not stop the
-    others; the caller decides the exit status.
-    """
-    out_dir = Path(out_dir) if out_dir else reports_dir()
-    jobs = list(jobs)
-    names = [j.name for j in jobs]
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
-        raise ValueError(f"report names must be unique; repeated: {sorted(dup)}")
-    results: dict[str, ReportResult] = {}
-    todo: queue.Queue = queue.Queue()
-    for j in jobs:
-        todo.put(j)
-    finished: queue.Queue = queue.Queue()
-    stop = threading.Event()
-
-    def worker():
-        while not stop.is_set():
-            try:
-                job = todo.get_nowait()
-            except queue.Empty:
-                return
-            try:
-                finished.put(run_job(job, out_dir, force))
-            except BaseException as exc:  # run_job reports a notebook's failure itself; anything else too
-                finished.put(ReportResult(job, out_dir / f"{job.name}.html", "failed", error=repr(exc)))
-
-    # daemon threads: a Ctrl-C must not wait for a notebook (or a kernel's start-up) to finish
-    threads = [threading.Thread(target=worker, daemon=True, name=f"report-{i}") for i in range(max(1, workers))]
-    for t in threads:
-        t.start()
-    try:
-        while len(results) < len(jobs):
-            try:
-                r = finished.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            results[r.job.name] = r
-            if progress:
-                progress(r, len(results), len(jobs))
-    except KeyboardInterrupt:
-        # one Ctrl-C stops the build within seconds: no queued report starts, the running ones'
-        # kernels are stopped (their notebooks then fail at once); nothing half-written is kept,
-        # since every output is written atomically after its notebook ran
-        stop.set()
-        _stop_kernels()
-        deadline = time.monotonic() + 5.0
-        for t in threads:
-            t.join(max(0.0, deadline - time.monotonic()))
-        _stop_kernels()  # again: a kernel a thread was launching at the first call would outlive the build
-        raise BuildInterrupted([results[n] for n in names if n in results]) from None
-    for t in threads:
-        t.join()
-    return [results[n] for n in names]
-
-
 class BuildInterrupted(KeyboardInterrupt):
     """A build stopped by Ctrl-C; ``results`` holds the reports that finished before it."""
 
     def __init__(self, results):
         super().__init__("interrupted")
         self.results = results
-
-
-def _stop_kernels() -> None:
-    """Terminate this process's child processes (the notebooks' kernels), then kill what remains."""
-    import psutil  # an ipykernel dependency; only needed here
-
-    children = psutil.Process().children(recursive=True)
-    for c in children:
-        with contextlib.suppress(psutil.Error):
-            c.terminate()
-    _, alive = psutil.wait_procs(children, timeout=3)
-    for c in alive:
-        with contextlib.suppress(psutil.Error):
-            c.kill()
 
 
 # --------------------------------------------------------------------------

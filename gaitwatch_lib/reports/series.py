@@ -304,10 +304,16 @@ def write_study_series(validations, out_dir) -> tuple[list[Path], list[Path]]:
         trials that now have no segments or are no longer in the study (a
         stale file never stays behind looking current).
     """
-    series_dir = Path(out_dir) / SERIES_DIR
     written = [p for p in (write_series(tv, out_dir, overwrite=True) for tv in validations) if p is not None]
+    return written, remove_stale_series(written, out_dir)
+
+
+def remove_stale_series(written, out_dir) -> list[Path]:
+    """Write ``series/README.txt`` and remove every ``series/*.csv`` not in ``written``; return those removed."""
+    series_dir = Path(out_dir) / SERIES_DIR
+    written = {Path(p) for p in written}
     _write_readme(series_dir, overwrite=True)
     removed = sorted(p for p in series_dir.glob("*.csv") if p not in written)
     for p in removed:
         p.unlink()
-    return written, removed
+    return removed

@@ -33,10 +33,10 @@ import numpy as np
 from gaitwatch_lib.atomic import atomic_path, write_text_atomic
 from gaitwatch_lib.reports.notebook import study_inputs
 from gaitwatch_lib.reports.provenance import environment_fingerprint, sha256_file, source_fingerprint
-from gaitwatch_lib.reports.series import SERIES_DIR, write_study_series
+from gaitwatch_lib.reports.series import SERIES_DIR, remove_stale_series, write_study_series
 from gaitwatch_lib.figures import SEGMENT_TITLES, new_figure, save_figure
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
-from gaitwatch_lib.tuning.legs import leave_one_out, optimise_each
+from gaitwatch_lib.tuning.legs import leave_one_out, optimise_each, tune
 from gaitwatch_lib.validation.metrics import agreement, static_offset_deg
 from gaitwatch_lib.validation.trial import SEGMENTS, TrialValidation, validate_trial_flagged
 from gaitwatch_lib.validation.figures import METHOD_COLORS, SEGMENT_ORDER, plot_all_segments
@@ -87,15 +87,81 @@ def _retuned(tv, method, params):
     return out
 
 
+def base_rows(tv) -> list[dict]:
+    """The rows of one trial's methods as validated (the first block of ``summary.csv``)."""
+    if not tv.segments:
+        return []
+    rows = []
+    for method in next(iter(tv.segments.values())).estimates_deg:
+        rows += _rows_for(tv, method, {s: sv.estimates_deg[method] for s, sv in tv.segments.items()})
+    return rows
+
+
+def loo_folds(validations) -> list[tuple]:
+    """The folds of :func:`~gaitwatch_lib.tuning.legs.leave_one_out`: ``(fold, train_ids, test_ids)``.
+
+    Subjects when the study has several, else single trials; the trials keep
+    the study's order in both lists (the tuning's mean sums them in that order).
+    """
+    vals = [v for v in validations if v.segments]
+    key = (lambda tv: tv.subject) if len({tv.subject for tv in vals}) > 1 else (lambda tv: tv.trial_id)
+    folds = list(dict.fromkeys(key(tv) for tv in vals))
+    return [(f, [tv.trial_id for tv in vals if key(tv) != f], [tv.trial_id for tv in vals if key(tv) == f])
+            for f in folds]
+
+
+def loo_rows(method: str, train, test, max_evaluations: int = 100) -> dict:
+    """One fold: ``method`` tuned on ``train``, rows ``<method>-loo`` of each trial of ``test`` (by trial id)."""
+    params = tune(method, list(train), max_evaluations=max_evaluations)[0]
+    return {tv.trial_id: _rows_for(tv, f"{method}-loo", _retuned(tv, method, params)) for tv in test}
+
+
+def per_trial_rows(tv, max_evaluations: int = 100) -> list[dict]:
+    """The lab's way for one trial: the KF optimised on the trial itself (rows ``kf-per-trial``)."""
+    (res,) = optimise_each("kf", [tv], max_evaluations)
+    return _rows_for(tv, "kf-per-trial", _retuned(tv, "kf", res["params"]))
+
+
+def assemble_summary(validations, base: dict, loo: dict, per_trial: dict):
+    """``summary.csv``'s frame from its parts, in :func:`summary_frame`'s order.
+
+    Parameters
+    ----------
+    validations : sequence of TrialValidation
+        The study's trials, in order.
+    base : dict
+        Trial id -> :func:`base_rows`.
+    loo : dict
+        Method -> (trial id -> rows of :func:`loo_rows`); empty when not computed.
+    per_trial : dict
+        Trial id -> :func:`per_trial_rows`; empty when not computed.
+    """
+    import pandas as pd
+
+    ids = [v.trial_id for v in validations if v.segments]
+    rows = [r for i in ids for r in base[i]]
+    for method in LOO_METHODS:
+        if method in loo:
+            rows += [r for i in ids for r in loo[method][i]]
+    if per_trial:
+        rows += [r for i in ids for r in per_trial[i]]
+    return pd.DataFrame(rows)
+
+
 def summary_frame(validations, loo: bool = True, per_trial: bool = True, max_evaluations: int = 100):
-    """The rows of ``summary.csv`` as a DataFrame (see the module docstring)."""
+    """The rows of ``summary.csv`` as a DataFrame (see the module docstring).
+
+    Computed here in one process; ``gaitwatch study run`` computes the same
+    parts (:func:`base_rows`, :func:`loo_rows` per fold of :func:`loo_folds`,
+    :func:`per_trial_rows`) in its workers and joins them with
+    :func:`assemble_summary`: the same rows, in the same order.
+    """
     import pandas as pd
 
     vals = [v for v in validations if v.segments]
     rows = []
     for tv in vals:
-        for method in next(iter(tv.segments.values())).estimates_deg:
-            rows += _rows_for(tv, method, {s: sv.estimates_deg[method] for s, sv in tv.segments.items()})
+        rows += base_rows(tv)
     if loo and len(vals) >= 2:
         for method in LOO_METHODS:
             for tv, res in zip(vals, leave_one_out(method, vals, max_evaluations)):
@@ -245,34 +311,58 @@ def _outputs_key(study) -> str:
     return h.hexdigest()
 
 
-def write_study_outputs(study, out_dir, workers: int = 2, force: bool = False) -> str:
-    """Validate every trial, write ``summary.csv``, ``series/`` and ``paper/``; return HTML for the index.
-
-    Skipped (the stored HTML returned) when the study's files and the library
-    are unchanged since the outputs were written, unless ``force``.
-    """
+def stored_outputs_html(study, out_dir) -> str | None:
+    """The index HTML of outputs written earlier from the same files and library, or None (recompute)."""
     out = Path(out_dir)
     meta = out / "summary.json"
-    key = _outputs_key(study)
-    if not force and meta.exists() and (out / "summary.csv").exists():
-        try:
-            stored = json.loads(meta.read_text())
-            if stored.get("cache_key") == key and all((out / SERIES_DIR / n).exists() for n in stored["series"]):
-                return stored["html"]
-        except (OSError, ValueError, KeyError):
-            pass
-    vals = validate_study(study, workers=workers)
+    if not (meta.exists() and (out / "summary.csv").exists()):
+        return None
+    try:
+        stored = json.loads(meta.read_text())
+        if stored.get("cache_key") == _outputs_key(study) and all((out / SERIES_DIR / n).exists()
+                                                                   for n in stored["series"]):
+            return stored["html"]
+    except (OSError, ValueError, KeyError):
+        pass
+    return None
+
+
+def finish_study_outputs(study, out_dir, vals, summary, series=None) -> str:
+    """Write ``summary.csv``, ``series/`` (unless given: the files written), ``paper/``; return the index HTML.
+
+    ``vals`` are every trial's validations in the study's order, ``summary``
+    the frame of :func:`summary_frame` (or :func:`assemble_summary`).
+    """
+    out = Path(out_dir)
     for tv in vals:  # what the reports flag, on the console too
         for p in tv.problems:
             print(f"flagged: {tv.trial_id}: {p}", file=sys.stderr)
-    summary = summary_frame(vals)
     with atomic_path(out / "summary.csv", overwrite=True) as tmp:
         summary.to_csv(tmp, index=False, float_format="%.6g")
-    series, stale = write_study_series(vals, out)
+    if series is None:
+        series, stale = write_study_series(vals, out)
+    else:
+        stale = remove_stale_series(series, out)
     for p in stale:
         print(f"removed {p}: its trial has no series now (see the flagged lines)", file=sys.stderr)
     write_paper(vals, summary, out / "paper")
     html_text = summary_html(summary, sync_frame(vals))
-    stored = {"cache_key": key, "html": html_text, "series": [p.name for p in series]}
-    write_text_atomic(meta, json.dumps(stored), overwrite=True)
+    stored = {"cache_key": _outputs_key(study), "html": html_text, "series": [Path(p).name for p in series]}
+    write_text_atomic(out / "summary.json", json.dumps(stored), overwrite=True)
     return html_text
+
+
+def write_study_outputs(study, out_dir, workers: int = 2, force: bool = False) -> str:
+    """Validate every trial, write ``summary.csv``, ``series/`` and ``paper/``; return HTML for the index.
+
+    Skipped (the stored HTML returned) when the study's files and the library
+    are unchanged since the outputs were written, unless ``force``. This is
+    the whole computation in one process; ``gaitwatch study run`` does the
+    same in its workers (:mod:`gaitwatch_lib.reports.pipeline`).
+    """
+    if not force:
+        html_text = stored_outputs_html(study, out_dir)
+        if html_text is not None:
+            return html_text
+    vals = validate_study(study, workers=workers)
+    return finish_study_outputs(study, out_dir, vals, summary_frame(vals))
