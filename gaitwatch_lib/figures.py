@@ -4,18 +4,32 @@ Every function returns a :class:`matplotlib.figure.Figure` and never calls
 ``plt.show()``; notebooks display it, :func:`save_figure` writes it for a
 paper (PDF with embedded TrueType fonts and SVG with text as paths).
 Angles in degrees, time in seconds (see :mod:`gaitwatch_lib.conventions`).
+
+Long traces are drawn decimated to what a screen shows
+(:func:`decimate_for_screen`, through :func:`plot_trace`): per pixel column
+the first, smallest, largest and last sample, so that peaks, the envelope
+and the gaps of a 60 s trial at 200 Hz look as at full rate, at a fraction
+of the points. Only the drawing is decimated; every number computed or
+printed comes from the full signals.
 """
 
 from __future__ import annotations
 
+import math
+import os
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg", force=False)
+import matplotlib.image  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import PIL.Image  # noqa: E402
+import PIL.PngImagePlugin  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 
+from gaitwatch_lib import _checks  # noqa: E402
 from gaitwatch_lib.atomic import atomic_path  # noqa: E402
 
 #: The project's one figure style (reports and paper figures).
@@ -40,6 +54,12 @@ STYLE = {
     "svg.hashsalt": "gaitwatch",  # deterministic SVG ids
 }
 
+#: For the 2-D axes of :func:`new_figure`: titles at the top (6 pt above), where matplotlib's automatic
+#: placement puts them when no tick label is above an axes (none of the project's 2-D axes has one),
+#: without measuring every tick label at every draw (a tenth of a report figure's drawing time).
+#: 3-D axes keep the automatic placement (their panes reach above the axes' box).
+_TITLE_AT_TOP = {"axes.titley": 1.0}
+
 #: Colours of the methods and the reference, used in every comparison figure.
 COLORS = {
     "qualisys": "#222222",
@@ -61,13 +81,56 @@ def use_style() -> None:
     matplotlib.rcParams.update(STYLE)
 
 
+class OpaquePngCanvas(FigureCanvasAgg):
+    """The Agg canvas of the project's figures: an opaque figure's PNG is written without alpha channel.
+
+    The pixels are those of :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`
+    (lossless); an alpha channel that is 255 everywhere only costs bytes
+    (about 8 % of a report figure's PNG) and encoding time. A figure with
+    any transparency (``savefig(transparent=True)``) keeps it. Notebooks'
+    inline figures go through :meth:`print_png` as well.
+    """
+
+    def print_png(self, filename_or_obj, *, metadata=None, pil_kwargs=None, **_print_figure_kwargs):
+        """Write the figure to a PNG file (RGB when opaque, else RGBA); arguments as FigureCanvasAgg's.
+
+        ``print_figure`` also passes what only other formats use (``dpi``,
+        ``orientation`` ...; already applied to the figure): ignored, as
+        FigureCanvasAgg does.
+        """
+        FigureCanvasAgg.draw(self)
+        rgba = np.asarray(self.buffer_rgba())
+        if not np.all(rgba[..., 3] == 255):
+            matplotlib.image.imsave(filename_or_obj, self.buffer_rgba(), format="png", origin="upper",
+                                    dpi=self.figure.dpi, metadata=metadata, pil_kwargs=pil_kwargs)
+            return
+        kw = dict(pil_kwargs or {})
+        if "pnginfo" not in kw:
+            info = PIL.PngImagePlugin.PngInfo()
+            software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+            for key, value in {"Software": software, **(metadata or {})}.items():
+                if value is not None:
+                    info.add_text(key, value)
+            kw["pnginfo"] = info
+        kw.setdefault("format", "png")
+        kw.setdefault("dpi", (self.figure.dpi, self.figure.dpi))
+        target = os.fspath(filename_or_obj) if isinstance(filename_or_obj, os.PathLike) else filename_or_obj
+        PIL.Image.fromarray(np.ascontiguousarray(rgba[..., :3]), mode="RGB").save(target, **kw)
+
+
 def new_figure(nrows=1, ncols=1, width_in=7.0, height_in=None, **kw):
-    """A figure in the project style (not registered with pyplot's state machine twice)."""
+    """A figure in the project style (not registered with pyplot's state machine twice).
+
+    Its canvas is an :class:`OpaquePngCanvas` (PNG without the alpha channel).
+    """
     use_style()
     height_in = height_in or 2.2 * nrows + 0.4
-    fig, axes = plt.subplots(nrows, ncols, figsize=(width_in, height_in), squeeze=False,
-                             layout="constrained", **kw)
+    three_d = (kw.get("subplot_kw") or {}).get("projection") == "3d"
+    with matplotlib.rc_context({} if three_d else _TITLE_AT_TOP):
+        fig, axes = plt.subplots(nrows, ncols, figsize=(width_in, height_in), squeeze=False,
+                                 layout="constrained", **kw)
     plt.close(fig)  # displayed explicitly by notebooks; avoids duplicate inline output
+    OpaquePngCanvas(fig)
     return fig, axes
 
 
@@ -84,9 +147,190 @@ def save_figure(fig, path_stem, formats=("pdf", "svg"), overwrite: bool = False)
     return out
 
 
+#: Samples kept per pixel column at most: the first, the smallest, the largest and the last.
+POINTS_PER_COLUMN = 4
+
+
+def decimate_for_screen(time_s, values, n_columns: int):
+    """The samples of a trace that a screen of ``n_columns`` pixel columns shows: min/max per column.
+
+    The time span of the trace is cut into ``n_columns`` equal bins (one
+    per pixel column); of each bin the first, the smallest, the largest and
+    the last sample are kept, in time order. A line through them spans, in
+    every column, exactly the values the full trace spans (every peak, the
+    envelope, the level at both edges of the column) with at most
+    ``4 * n_columns`` points instead of thousands; what differs is below a
+    column's width.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (n,)
+        Sample times (s), finite and non-decreasing (any uniform or
+        irregular sampling).
+    values : array_like, shape (n,)
+        The trace, in its own unit (deg, g, counts ...). NaN (and +-inf)
+        samples are gaps: each gap is kept as its first sample, so a line
+        through the result breaks where the full trace breaks.
+    n_columns : int
+        Pixel columns the trace spans on the screen (>= 1), e.g.
+        :func:`screen_columns` of the axes.
+
+    Returns
+    -------
+    t : ndarray, shape (k,)
+        The kept times (s), a subsequence of ``time_s``.
+    v : ndarray, shape (k,)
+        The kept values, the same samples of ``values`` (same dtype).
+        ``k <= 4 * n_columns`` for a trace without gaps; a gap adds its
+        first sample and, inside a column, up to 4 samples for each further
+        run of finite samples. A trace of at most ``4 * n_columns`` samples
+        is returned unchanged (as arrays).
+
+    Raises
+    ------
+    ValueError
+        If ``time_s`` or ``values`` is not one-dimensional, their lengths
+        differ, ``time_s`` is not finite and non-decreasing, or
+        ``n_columns`` is not an integer >= 1; the message names the argument.
+
+    See Also
+    --------
+    plot_trace : draws a trace decimated to its axes' width.
+
+    Notes
+    -----
+    Min/max-per-column decimation ("M4", Jugel et al., *M4: a
+    visualization-oriented time series data aggregation*, VLDB 2014) is
+    lossless for a line chart rasterised on columns that are the bins:
+    within a column a line only adds the vertical extent between its lowest
+    and highest sample and joins its first and last to the neighbours. The
+    plotting functions use bins no wider than a pixel
+    (:func:`screen_columns`), so at most antialiasing shades of a steep
+    stroke differ. Nothing is averaged or interpolated: every kept point is
+    a sample of the input, so the drawn peaks are the true peaks. The
+    result is deterministic, and the inputs are not modified.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(12_000) / 200.0                      # 60 s at 200 Hz
+    >>> v = 30.0 * np.sin(2 * np.pi * 0.9 * t)             # pitch (deg)
+    >>> v[6000] = 75.0                                     # one peak
+    >>> td, vd = decimate_for_screen(t, v, 600)
+    >>> td.size <= 4 * 600, float(vd.max()), float(vd.min()) == float(v.min())
+    (True, 75.0, True)
+    >>> decimate_for_screen(t, v[:10], 600)
+    Traceback (most recent call last):
+    ...
+    ValueError: lengths must match: time_s has 12000, values has 10 samples
+    """
+    t = np.asarray(time_s)
+    v = np.asarray(values)
+    n_columns = _checks.integer("n_columns", n_columns, minimum=1)
+    if t.ndim != 1:
+        raise ValueError(f"time_s must be one-dimensional (n,), got shape {t.shape}")
+    if v.ndim != 1:
+        raise ValueError(f"values must be one-dimensional (n,), got shape {v.shape}")
+    _checks.same_length(time_s=t, values=v)
+    if t.size and t.dtype.kind not in "iuf":
+        raise ValueError(f"time_s must be numbers (s), got dtype {t.dtype}")
+    tf = t.astype(np.float64, copy=False)
+    bad = np.flatnonzero(~np.isfinite(tf))
+    if bad.size:
+        raise ValueError(f"time_s must be finite, got time_s[{bad[0]}] = {tf[bad[0]]!r}")
+    back = np.flatnonzero(np.diff(tf) < 0)
+    if back.size:
+        k = int(back[0])
+        raise ValueError(f"time_s must be non-decreasing, got time_s[{k + 1}] = {tf[k + 1]!r} "
+                         f"< time_s[{k}] = {tf[k]!r}")
+    if t.size <= POINTS_PER_COLUMN * n_columns:
+        return t, v
+    idx = _screen_indices(tf, v, n_columns)
+    return t[idx], v[idx]
+
+
+def _screen_indices(tf, v, n_columns: int) -> np.ndarray:
+    """Indices (sorted) of the samples :func:`decimate_for_screen` keeps; ``tf``: checked float64 times."""
+    n = tf.size
+    span = tf[-1] - tf[0]
+    col = np.zeros(n, dtype=np.int64) if span <= 0 else np.minimum(
+        ((tf - tf[0]) * (n_columns / span)).astype(np.int64), n_columns - 1)
+    vf = v.astype(np.float64, copy=False)
+    ok = np.isfinite(vf)
+    # groups: runs of samples in one column and on one side of a gap (all finite, or all not)
+    start = np.ones(n, dtype=bool)
+    start[1:] = (col[1:] != col[:-1]) | (ok[1:] != ok[:-1])
+    first = np.flatnonzero(start)
+    last = np.append(first[1:] - 1, n - 1)
+    group = np.cumsum(start) - 1
+    fin = ok[first]  # which groups hold values (the others are gaps: only their first sample is kept)
+    vv = np.where(ok, vf, 0.0)
+    lo = np.minimum.reduceat(vv, first)
+    hi = np.maximum.reduceat(vv, first)
+    keep = [first, last[fin]]
+    for extreme in (lo, hi):
+        hit = np.flatnonzero(ok & (vv == extreme[group]))
+        g, at = np.unique(group[hit], return_index=True)  # the first sample of each group at its extreme
+        keep.append(hit[at][fin[g]])
+    return np.unique(np.concatenate(keep))
+
+
+def screen_columns(ax) -> int:
+    """Pixel columns the axes ``ax`` spans at most, at the figure's dpi (the inline PNG's resolution).
+
+    The width of the axes' grid cell(s) on a figure without margins, so
+    that a trace decimated to it is never coarser than the pixels it is
+    drawn on (the layout only makes an axes narrower).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+
+    Returns
+    -------
+    int
+        Columns, >= 1.
+    """
+    fig = ax.figure.figure  # the root figure (also of an axes in a subfigure)
+    width_px = fig.get_figwidth() * fig.dpi
+    spec = ax.get_subplotspec() if hasattr(ax, "get_subplotspec") else None
+    if spec is None:
+        frac = ax.get_position().width
+    else:
+        ratios = spec.get_gridspec().get_width_ratios() or [1.0] * spec.get_gridspec().ncols
+        frac = sum(ratios[c] for c in spec.colspan) / sum(ratios)
+    return max(1, math.ceil(frac * width_px))
+
+
+def plot_trace(ax, time_s, values, *args, n_columns: int | None = None, **kwargs):
+    """``ax.plot(time_s, values, ...)`` of a trace decimated to the axes' width (:func:`decimate_for_screen`).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    time_s : array_like, shape (n,)
+        Times (s), finite and non-decreasing.
+    values : array_like, shape (n,)
+        The trace; NaN are gaps.
+    *args, **kwargs
+        Passed to :meth:`matplotlib.axes.Axes.plot` (format string, colour,
+        label, line width ...).
+    n_columns : int, optional
+        Pixel columns of the trace; default :func:`screen_columns` of ``ax``.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        As ``ax.plot``; a trace of at most ``4 * n_columns`` samples is drawn
+        as given.
+    """
+    t, v = decimate_for_screen(time_s, values, screen_columns(ax) if n_columns is None else n_columns)
+    return ax.plot(t, v, *args, **kwargs)
+
+
 def plot_channels(time_s, series: dict, title: str = "", ylabel: str = "counts", marks=None,
                   spans=None, width_in: float = 7.0, height_in: float = 2.4):
-    """Plot named series against time on one axes.
+    """Plot named series against time on one axes (long series drawn decimated: :func:`plot_trace`).
 
     Parameters
     ----------
@@ -100,7 +344,7 @@ def plot_channels(time_s, series: dict, title: str = "", ylabel: str = "counts",
     fig, ax = new_figure(1, 1, width_in, height_in)
     ax = ax[0, 0]
     for label, y in series.items():
-        ax.plot(time_s, y, label=label)
+        plot_trace(ax, time_s, y, label=label)
     for t0, t1, lab in spans or []:
         ax.axvspan(t0, t1, color="#2ca02c", alpha=0.15, lw=0)
         if lab:
@@ -143,7 +387,7 @@ def plot_calibrated_unit(signals, unit: str, title: str = ""):
         for k, name in enumerate("xyz"):
             if np.all(np.isnan(data[:, k])):
                 continue
-            ax.plot(t, data[:, k], label=name)
+            plot_trace(ax, t, data[:, k], label=name)
         ax.set_ylabel(ylabel)
         ax.legend(loc="upper right", ncol=3)
     axes[1, 0].set_xlabel("time (s)")

@@ -6,7 +6,9 @@ of the calibrations (:mod:`~gaitwatch_lib.calibration.gyro`,
 returns a :class:`matplotlib.figure.Figure` showing what the automatic step
 found; none calls ``plt.show()``. Style: :mod:`gaitwatch_lib.figures`.
 Time in seconds, raw signals in counts, calibrated ones in g or Gauss
-(frames and signs: :mod:`gaitwatch_lib.conventions`).
+(frames and signs: :mod:`gaitwatch_lib.conventions`). Long signals are drawn
+decimated to the axes' pixel columns (min and max per column:
+:func:`gaitwatch_lib.figures.plot_trace`); point clouds every k-th sample.
 
 ============================  ===========================================
 manual figure                 function
@@ -32,7 +34,7 @@ from gaitwatch_lib.calibration.gyro import GyroCalibration
 from gaitwatch_lib.calibration.quasi_static import QuasiStaticPositions
 from gaitwatch_lib.calibration.trunk import EllipsoidCalibration
 from gaitwatch_lib.device.profile import apply_ellipsoid, default_profile
-from gaitwatch_lib.figures import new_figure
+from gaitwatch_lib.figures import new_figure, plot_trace
 from gaitwatch_lib.io.recording import MAG_CHANNEL, GaitWatchRecording, demultiplex_magnetometer
 
 _SHADE = dict(color="#2ca02c", alpha=0.15, lw=0)
@@ -74,7 +76,7 @@ def plot_quasi_static_positions(signal, fs_hz: float, positions: QuasiStaticPosi
     fig, axs = new_figure(1, 1, height_in=3.2)
     ax = axs[0, 0]
     for k in range(x.shape[1]):
-        ax.plot(t, x[:, k], color=_AXIS_COLORS[k % 3], lw=0.7, label=labels[k] if k < len(labels) else None)
+        plot_trace(ax, t, x[:, k], color=_AXIS_COLORS[k % 3], lw=0.7, label=labels[k] if k < len(labels) else None)
     _shade(ax, positions.intervals, fs_hz, label=f"{positions.n_positions} positions")
     vals = positions.values(statistic)
     for (a, b), v in zip(positions.intervals, vals):
@@ -156,12 +158,12 @@ def plot_point_cloud(cal: EllipsoidCalibration, raw_samples=None, *, title: str 
     fig = new_figure(1, 2, height_in=3.6, subplot_kw={"projection": "3d"})[0]
     ax0, ax1 = fig.axes
     pts = np.asarray(cal.points, dtype=float)
-    step = max(1, pts.shape[0] // max_points)
+    step = max(1, -(-pts.shape[0] // max_points))  # ceil: never more than max_points
     unit = "g" if cal.sensor == "acc" else "Gauss"
     if raw_samples is not None:
         r = np.asarray(raw_samples, dtype=float)
         r = r[np.all(np.isfinite(r), axis=1)]
-        rs = max(1, r.shape[0] // max_points)
+        rs = max(1, -(-r.shape[0] // max_points))
         ax0.scatter(*r[::rs].T, s=1, color="#bbbbbb", alpha=0.4, label="all samples")
     ax0.scatter(*pts[::step].T, s=14 if cal.positions is not None else 1, color="#1f77b4", label="fitted",
                 depthshade=False)
@@ -208,9 +210,9 @@ def plot_calibrated_vs_raw(raw_counts, cal: EllipsoidCalibration, fs_hz: float, 
     fig, axes = new_figure(3, 2, height_in=5.0, sharex=True)
     unit = "g" if cal.sensor == "acc" else "Gauss"
     for k, name in enumerate("xyz"):
-        axes[k, 0].plot(t, raw[:, k], color=_AXIS_COLORS[k], lw=0.6)
+        plot_trace(axes[k, 0], t, raw[:, k], color=_AXIS_COLORS[k], lw=0.6)
         axes[k, 0].set_ylabel(f"{name} (counts)")
-        axes[k, 1].plot(t, calib[:, k], color=_AXIS_COLORS[k], lw=0.6)
+        plot_trace(axes[k, 1], t, calib[:, k], color=_AXIS_COLORS[k], lw=0.6)
         axes[k, 1].set_ylabel(f"{name} ({unit})")
     axes[0, 0].set_title("raw")
     axes[0, 1].set_title("calibrated")
@@ -241,7 +243,7 @@ def plot_gyro_calibration(raw, cal: GyroCalibration, *, title: str = ""):
     t = np.arange(u.size) / fs
     fig, axs = new_figure(1, 1, height_in=3.2)
     ax = axs[0, 0]
-    ax.plot(t, u, color="#ff7f0e", lw=0.7, label="raw")
+    plot_trace(ax, t, u, color="#ff7f0e", lw=0.7, label="raw")
     _shade(ax, cal.static_intervals, fs, label="static (bias)", color="#1f77b4")
     _shade(ax, cal.turns, fs, label="positive turns", color="#2ca02c", alpha=0.25)
     _shade(ax, cal.rejected_turns, fs, label="rejected turns", color="#d62728", alpha=0.25)
@@ -331,7 +333,7 @@ def plot_gyro_calibration_grid(raws, cals, *, ncols: int = 3, title: str = ""):
         c = cals[key]
         u = np.asarray(raws[key], dtype=float)
         fs = c.fs_hz
-        ax.plot(np.arange(u.size) / fs, u, color="#ff7f0e", lw=0.5)
+        plot_trace(ax, np.arange(u.size) / fs, u, color="#ff7f0e", lw=0.5)
         _shade(ax, c.static_intervals, fs, color="#1f77b4")
         _shade(ax, c.turns, fs, color="#2ca02c", alpha=0.3)
         _shade(ax, c.rejected_turns, fs, color="#d62728", alpha=0.3)
@@ -452,7 +454,7 @@ def plot_accelerometer_identification(rec: GaitWatchRecording, evidence, *, chan
     for c in channels:
         e = winners.get(c)
         lab = (f"ch {c} = {e.unit} {e.axis.upper()} ({'+1' if e.sense > 0 else '-1'})" if e else f"ch {c}")
-        ax.plot(t, rec.channel(c), lw=1.4 if e else 0.7, alpha=1 if e else 0.7, label=lab)
+        plot_trace(ax, t, rec.channel(c), lw=1.4 if e else 0.7, alpha=1 if e else 0.7, label=lab)
     first = True
     for e in ev:
         i = _down_up_pair(pos, cand, e) if pos is not None else None
@@ -501,11 +503,11 @@ def plot_gyro_identification(rec: GaitWatchRecording, evidence, *, n_others: int
     order = sorted(evidence.per_channel, key=lambda c: -abs(evidence.per_channel[c]))
     for c in order[1:1 + n_others]:
         rest_c = gyro_first_turn(rec.channel(c), fs).rest
-        ax.plot(t, rec.channel(c).astype(float) - rest_c, lw=0.6, alpha=0.6, label=f"ch {c}")
+        plot_trace(ax, t, rec.channel(c).astype(float) - rest_c, lw=0.6, alpha=0.6, label=f"ch {c}")
     u = rec.channel(evidence.channel).astype(float)
     first = gyro_first_turn(u, fs)
     rest, thr, turn = first.rest, first.threshold, first.first_turn
-    ax.plot(t, u - rest, lw=1.2, color="#ff7f0e",
+    plot_trace(ax, t, u - rest, lw=1.2, color="#ff7f0e",
             label=f"ch {evidence.channel} = {evidence.unit} {evidence.axis.upper()}, first turn "
                   f"{'positive (+1)' if evidence.sense > 0 else 'negative: sense -1'}")
     for sgn in (1, -1):
@@ -543,7 +545,7 @@ def plot_magnetometer_identification(rec: GaitWatchRecording, evidence=None, *, 
     for k, off in enumerate(offsets):
         sd = np.nanstd(m[:, k])
         win = evidence is not None and evidence.series_offset == off
-        ax.plot(t, m[:, k], lw=1.4 if win else 0.7, color=_AXIS_COLORS[k],
+        plot_trace(ax, t, m[:, k], lw=1.4 if win else 0.7, color=_AXIS_COLORS[k],
                 label=f"offset {off:+d}: SD {sd:.0f}" + (f"  -> axis {evidence.axis.upper()}" if win else ""))
     ax.set_xlabel("time (s)")
     ax.set_ylabel("counts (offset removed)")
