@@ -1,18 +1,24 @@
 """How a whole study run scales with the number of trials (issue 14's measurement).
 
 For each size (5, 10, 20, 40 trials: 1 subject x 1 trial per experiment, 1 x 2,
-2 x 2, 4 x 2), :func:`bench_study` simulates a study (seed 5 by default,
-``realism="lab"``) into a temporary folder and times ``gaitwatch study run
---force`` on it in a fresh process, with the workers asked for and, side by
-side in the same run, with one worker: the wall time, the trials per minute
-and the peak memory of the whole process tree (the command and the kernels
-it starts; read from ``/proc`` every 0.2 s, so on Linux only: elsewhere it is
-not reported). Simulating is not timed. The machine is shared and noisy:
-compare the columns of one run (the ratios), not runs of different days.
+2 x 2, 4 x 2; or ``default``, the default study), :func:`bench_study`
+simulates a study (seed 5 by default, ``realism="lab"``) into a temporary
+folder and times ``gaitwatch study run --force`` on it in a fresh process,
+with the workers asked for and, side by side in the same run, with one worker
+and (``against``) with the library and notebooks of an older git revision
+(a temporary worktree first on ``PYTHONPATH``; its ``summary.csv`` is
+compared byte for byte with this checkout's): the wall time, the trials per
+minute and the peak memory of the whole process tree (the command, its
+workers and their kernels; read from ``/proc`` every 0.2 s, so on Linux
+only: elsewhere it is not reported). Simulating is not timed. The machine is
+shared and noisy: compare the columns of one run (the ratios), not runs of
+different days. An older revision's first run also compiles its numba
+functions into its fresh worktree (a few seconds).
 
-Command (:mod:`gaitwatch_lib.cli.bench.study`)::
+Commands (:mod:`gaitwatch_lib.cli.bench.study`)::
 
     gaitwatch bench study --trials 5,10,20,40 --workers 2
+    gaitwatch bench study --trials default,40 --baseline-workers 0 --against 73bb6ce
 """
 
 from __future__ import annotations

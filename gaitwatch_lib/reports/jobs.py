@@ -165,6 +165,7 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
     finally:
         progress.close()
     results, extra = outcome.results, outcome.summary_html
+    print(outcome.timing_line(slots), file=sys.stderr)
     if outcome.summary_error:
         extra = f"<p class='failed'>{html.escape(outcome.summary_error)}</p>"
         print(outcome.summary_error, file=sys.stderr)

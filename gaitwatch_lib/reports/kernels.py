@@ -4,7 +4,9 @@ Starting a kernel and importing numpy, scipy, pandas, matplotlib and the
 library in it costs 3-4 s, more than drawing a trial report. A build worker
 therefore keeps its kernel (:class:`WarmKernel`) and runs its notebooks in it
 one after the other. Before every notebook but the first, the kernel is reset:
-the user namespace is cleared (``%reset -f``), every figure is closed,
+the user namespace is cleared (every name a notebook defined, and the
+output history; as ``%reset -f`` but without its history purge and garbage
+collection, which cost 0.3 s), every figure is closed,
 matplotlib's settings return to its defaults (each notebook's
 ``notebook.setup()`` then applies the project style) and the working
 directory returns to ``notebooks/``. Imported modules stay imported: that is
@@ -21,15 +23,19 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 
 KERNEL_NAME = "gaitwatch"
 
 _RESET_CODE = """\
-get_ipython().run_line_magic("reset", "-f")
+_ip = get_ipython()
+for _name in [n for n in _ip.user_ns if not n.startswith("_") and n not in _ip.user_ns_hidden]:
+    del _ip.user_ns[_name]
+_ip.displayhook.flush()  # the output history (Out, _, __, ___)
 import matplotlib as _mpl, matplotlib.pyplot as _plt, os as _os
 _plt.close("all"); _mpl.rcdefaults(); _os.chdir({cwd!r})
-del _mpl, _plt, _os
-get_ipython().execution_count = 1
+_ip.execution_count = 1
+del _mpl, _plt, _os, _ip, _name
 """
 
 
@@ -68,6 +74,8 @@ class WarmKernel:
     def shutdown(self) -> None:
         """Stop the kernel (now, without waiting for it to finish anything)."""
         km, self.km, self.notebooks = self.km, None, 0
+        if km is not None:
+            km.close_clients()
         if km is not None and km.has_kernel:
             from jupyter_core.utils import run_sync
 
@@ -79,11 +87,14 @@ class WarmKernel:
 
         kc = BlockingKernelClient()
         kc.load_connection_info(self.km.get_connection_info())
-        kc.start_channels()
+        kc.start_channels(iopub=False, stdin=False, hb=False)  # the reply on the shell channel is all we need
         try:
-            kc.wait_for_ready(timeout=60)
-            reply = kc.execute_interactive(_RESET_CODE.format(cwd=self.cwd or "."), silent=True,
-                                           store_history=False, timeout=60, output_hook=lambda msg: None)
+            msg_id = kc.execute(_RESET_CODE.format(cwd=self.cwd or "."), silent=True, store_history=False)
+            deadline = time.monotonic() + 60
+            while True:
+                reply = kc.get_shell_msg(timeout=max(0.1, deadline - time.monotonic()))
+                if reply["parent_header"].get("msg_id") == msg_id:
+                    break
         finally:
             kc.stop_channels()
         if reply["content"].get("status") != "ok":
@@ -117,25 +128,39 @@ class WarmKernel:
         except BaseException:
             self.shutdown()  # a failed or interrupted notebook: its kernel's state is not trusted
             raise
-        finally:
-            if self.km is not None:
-                self.km.close_clients()  # nbclient leaves the client of a kernel it does not own connected
         self.notebooks += 1
         return nb
 
 
 def _manager(kernel_name: str):
-    """An AsyncKernelManager that remembers the clients it made, so that they can be closed."""
+    """An AsyncKernelManager that gives every notebook the same connected client, closed with the kernel.
+
+    nbclient makes a client per notebook and waits for its channels to
+    connect (0.2 s each: the first messages of a new subscription are lost);
+    the kernel's one client stays connected instead. Messages left over from
+    the previous notebook are ignored (nbclient matches replies to its own
+    requests).
+    """
     from jupyter_client.manager import AsyncKernelManager
 
     class _Manager(AsyncKernelManager):
         def client(self, **kwargs):
-            kc = super().client(**kwargs)
-            self.__dict__.setdefault("_gw_clients", []).append(kc)
+            kc = self.__dict__.get("_gw_client")
+            if kc is None:
+                kc = self.__dict__["_gw_client"] = super().client(**kwargs)
+                start = kc.start_channels
+
+                def start_once(*args, **kw):  # nbclient starts the channels of every client it is given
+                    if not kc.__dict__.get("_gw_started"):
+                        start(*args, **kw)
+                        kc.__dict__["_gw_started"] = True
+
+                kc.start_channels = start_once
             return kc
 
         def close_clients(self):
-            for kc in self.__dict__.pop("_gw_clients", []):
+            kc = self.__dict__.pop("_gw_client", None)
+            if kc is not None:
                 with contextlib.suppress(Exception):
                     kc.stop_channels()
 

@@ -1,16 +1,18 @@
 """The device-and-study overview (the first report): tables of a study, manoeuvre plots.
 
-Each manoeuvre recording of chapters 2 and 3 is plotted the way the manual's
-figures 2.4-2.9 and 3.1-3.10 show it: the raw counts of the channels the
-manoeuvre exercises against time, and, for the random-orientation
-recordings of the trunk accelerometer and magnetometer, the 3-D point cloud.
+Each manoeuvre recording of chapters 2 and 3 can be plotted the way the
+manual's figures 2.4-2.9 and 3.1-3.10 show it (:func:`plot_manoeuvre`): the
+raw counts of the channels the manoeuvre exercises against time, and, for
+the random-orientation recordings of the trunk accelerometer and
+magnetometer, the 3-D point cloud; :func:`plot_manoeuvre_grid` shows a
+chapter's recordings at a glance, one small panel each.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from gaitwatch_lib.figures import new_figure, plot_channels
+from gaitwatch_lib.figures import new_figure, plot_channels, plot_trace
 from gaitwatch_lib.io.recording import read_recording
 
 #: Which of the manual's figures a manoeuvre corresponds to, by (chapter, sensor).
@@ -85,6 +87,64 @@ def plot_manoeuvre(entry, profile, rec=None):
         figs.append(plot_cloud(xyz, f"{entry.id}: raw 3-D cloud (cf. manual figure "
                                     f"{'3.5' if entry.sensor == 'mag' else '3.2'})"))
     return figs
+
+
+def plot_manoeuvre_grid(recordings, profile, chapter: str, ncols: int = 4, title: str = ""):
+    """Every manoeuvre recording of one chapter as a small panel of its raw channels, in one figure.
+
+    The overview of what a study's lab made (one panel per recording, the
+    channels the manoeuvre exercises, raw counts against time, each trace
+    drawn at the panel's resolution); the chapter's own report draws each
+    recording in full with what it finds in it.
+
+    Parameters
+    ----------
+    recordings : sequence of study_manifest.ManoeuvreRecording
+        A study's ``recordings`` (those of other chapters are left out).
+    profile : DeviceProfile
+        Gives each recording's channels.
+    chapter : {"axes", "calibration"}
+    ncols : int, default 4
+        Panels per row.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+        None when the study has no recording of ``chapter``.
+
+    Raises
+    ------
+    ValueError
+        ``chapter`` is not one of the two, or ``ncols`` < 1.
+    """
+    if chapter not in ("axes", "calibration"):
+        raise ValueError(f"chapter={chapter!r}: must be 'axes' or 'calibration'")
+    if int(ncols) < 1:
+        raise ValueError(f"ncols={ncols!r}: must be at least 1")
+    entries = [e for e in recordings if e.chapter == chapter]
+    if not entries:
+        return None
+    nrows = -(-len(entries) // ncols)
+    fig, axes = new_figure(nrows, ncols, 7.0, 1.15 * nrows + 0.5)
+    for ax in axes.flat[len(entries):]:
+        ax.set_axis_off()
+    for ax, entry in zip(axes.flat, entries):
+        rec = read_recording(entry.gaitwatch)
+        if entry.sensor == "mag":
+            mag = rec.magnetometer_counts()
+            traces = [mag[:, k] for k in range(3)]
+        else:
+            traces = [rec.channel(c) for c in manoeuvre_channels(profile, entry.unit, entry.sensor)]
+        for k, y in enumerate(traces):
+            plot_trace(ax, rec.time_s, y, lw=0.6, color=f"C{k}")
+        ax.set_title(f"{entry.id}", fontsize=6, pad=2)
+        ax.tick_params(labelsize=5, length=2, pad=1)
+    fig.supxlabel("time (s)", fontsize=7)
+    fig.supylabel("raw (counts)", fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=8)
+    return fig
 
 
 def plot_cloud(xyz, title: str = "", max_points: int = 4000):

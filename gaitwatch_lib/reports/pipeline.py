@@ -132,6 +132,21 @@ def job_series(manifest: str, results_dir: str, trial_id: str, out_dir: str) -> 
     return str(p) if p is not None else None
 
 
+def job_summary(manifest: str, results_dir: str, out_dir: str, loo: dict, per_trial: dict, series: list) -> str:
+    """Join the summary's parts and write ``summary.csv``, ``paper/`` and ``summary.json``; the index HTML back."""
+    from gaitwatch_lib.reports import summary as summ
+
+    s = _study(manifest)
+    base, vals = {}, []
+    for trial in s["study"].trials:  # one full validation at a time: its base rows, then what the paper needs
+        tv = trial_validation(trial, s["profile"], results=results_dir)
+        base[tv.trial_id] = summ.base_rows(tv)
+        vals.append(_for_paper(tv))
+    loo = loo if len([v for v in vals if v.segments]) >= 2 else {}
+    frame = summ.assemble_summary(vals, base, loo, per_trial)
+    return summ.finish_study_outputs(s["study"], out_dir, vals, frame, series=[Path(p) for p in series])
+
+
 def job_report(job, out_dir: str, force: bool = False):
     """Build one report in this worker's warm kernel."""
     from gaitwatch_lib.reports.kernels import warm_kernel
@@ -162,6 +177,7 @@ class _Scheduler:
         self.queue: list = []
         self.running: dict = {}
         self._seq = itertools.count()
+        self.log: list = []  #: (kind, name, submitted, finished) in perf_counter seconds
 
     def add(self, job: _Job) -> None:
         heapq.heappush(self.queue, (job.priority, next(self._seq), job))
@@ -170,10 +186,11 @@ class _Scheduler:
         while self.queue or self.running:
             while self.queue and len(self.running) < self.slots:
                 _, _, job = heapq.heappop(self.queue)
-                self.running[self.executor.submit(job.fn, *job.args)] = job
+                self.running[self.executor.submit(job.fn, *job.args)] = (job, time.perf_counter())
             finished, _ = cf.wait(list(self.running), timeout=0.2, return_when=cf.FIRST_COMPLETED)
             for fut in finished:
-                job = self.running.pop(fut)
+                job, t_submit = self.running.pop(fut)
+                self.log.append((job.name.split(" ", 1)[0], job.name, t_submit, time.perf_counter()))
                 try:
                     result = fut.result()
                 except BaseException as exc:  # noqa: BLE001 - a job's failure is reported, the others go on
@@ -203,6 +220,20 @@ class BuildOutcome:
     summary_html: str = ""
     summary_error: str = ""
     seconds: dict = dataclasses.field(default_factory=dict)
+    jobs: list = dataclasses.field(default_factory=list)  #: (kind, name, start_s, end_s) from the build's start
+
+    def timing_line(self, slots: int) -> str:
+        """One line: the jobs run per kind with their total seconds, and how busy the workers were."""
+        if not self.jobs:
+            return "jobs: none run (everything current)"
+        kinds: dict = {}
+        for kind, _, a, b in self.jobs:
+            n, sec = kinds.get(kind, (0, 0.0))
+            kinds[kind] = (n + 1, sec + (b - a))
+        busy = sum(sec for _, sec in kinds.values())
+        total = self.seconds.get("total_s") or max(b for *_, b in self.jobs)
+        return ("jobs: " + ", ".join(f"{k} {n} ({sec:.1f} s)" for k, (n, sec) in kinds.items())
+                + f"; {slots} worker(s) busy {100 * busy / (slots * total):.0f} % of {total:.1f} s")
 
 
 def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=None, study=None,
@@ -250,7 +281,7 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
         def failed(exc):
             finished_report(ReportResult(job, out / f"{job.name}.html", "failed", error=_error_text(exc)))
 
-        sched.add(_Job(2, job.name, job_report, (job, str(out), force), finished_report, failed))
+        sched.add(_Job(2, f"report {job.name}", job_report, (job, str(out), force), finished_report, failed))
 
     # which reports must be built, and which wait for a trial's validation
     waiting: dict = {}
@@ -290,9 +321,9 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
                                    (manifest, results_dir, method, train, test, MAX_EVALUATIONS),
                                    _store("loo", method, fold), _fail(f"tuning {method}, fold {fold}")))
         for r in valid:
-            sched.add(_Job(1, f"per-trial {r.trial_id}", job_per_trial, (manifest, results_dir, r.trial_id),
+            sched.add(_Job(1, f"tune kf per trial {r.trial_id}", job_per_trial, (manifest, results_dir, r.trial_id),
                            _store("per_trial", r.trial_id), _fail(f"per-trial tuning of {r.trial_id}")))
-            sched.add(_Job(3, f"series {r.trial_id}", job_series, (manifest, results_dir, r.trial_id, str(out)),
+            sched.add(_Job(1, f"series {r.trial_id}", job_series, (manifest, results_dir, r.trial_id, str(out)),
                            _store("series", r.trial_id), _fail(f"series of {r.trial_id}")))
         expected["n"] = len(pending) + 2 * len(valid)
         if expected["n"] == 0:
@@ -323,16 +354,17 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
         if errors:
             outcome.summary_error = "summary.csv, series/ and paper/ not written: " + "; ".join(errors)
             return
-        t = time.perf_counter()
-        base, vals = {}, []
-        for tv in (trial_validation(tr, study.profile(), results=results_dir) for tr in study.trials):
-            base[tv.trial_id] = summ.base_rows(tv)
-            vals.append(_for_paper(tv))
-        loo = parts["loo"] if len([v for v in vals if v.segments]) >= 2 else {}
-        frame = summ.assemble_summary(vals, base, loo, parts["per_trial"])
-        series = [Path(p) for tid in (t.id for t in study.trials) if (p := parts["series"].get(tid))]
-        outcome.summary_html = summ.finish_study_outputs(study, out, vals, frame, series=series)
-        outcome.seconds["summary_in_main_s"] = time.perf_counter() - t
+        series = [parts["series"][tid] for tid in (t.id for t in study.trials) if parts["series"].get(tid)]
+
+        def done(html_text):
+            outcome.summary_html = html_text
+
+        def failed(exc):
+            outcome.summary_error = f"summary.csv, series/ and paper/ not written: {_error_text(exc)}"
+
+        # on a worker, so that this process keeps the workers busy meanwhile
+        sched.add(_Job(1, "summary of the study", job_summary, (manifest, results_dir, str(out), parts["loo"],
+                                                   parts["per_trial"], series), done, failed))
 
     def validated(tid):
         def done(record):
@@ -369,6 +401,16 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
         outcome.summary_html = summary_html
     outcome.results = [reports[j.name] for j in jobs]
     outcome.seconds["total_s"] = time.perf_counter() - t0
+    outcome.jobs = [(kind, name, a - t0, b - t0) for kind, name, a, b in sched.log]
+    if outcome.jobs:  # what each job cost, for `gaitwatch bench study` and for a user who wonders
+        import json
+
+        from gaitwatch_lib.atomic import write_text_atomic
+
+        write_text_atomic(Path(results_dir) / "timings.json", json.dumps(
+            {"slots": slots, "total_s": outcome.seconds["total_s"],
+             "jobs": [{"kind": k, "name": n, "start_s": round(a, 3), "end_s": round(b, 3)}
+                      for k, n, a, b in outcome.jobs]}, indent=1), overwrite=True)
     return outcome
 
 
@@ -439,9 +481,37 @@ def open_executor(workers: int = 2, scheduler: str | None = None):
         finally:  # a cluster's workers (and their warm kernels) are not ours to stop
             executor.shutdown(wait=False)
         return
-    executor = local_executor(max(1, int(workers)))
+    with _one_thread_per_worker():
+        executor = local_executor(max(1, int(workers)))
+        yield from _run_local(executor, slots(executor))
+
+
+#: One BLAS/OpenMP thread in each worker and its kernel: with a thread pool per worker the workers' numpy
+#: threads outnumber the cores and spin waiting for each other (measured: a freezing trial's validation,
+#: its least squares on LAPACK, 1.4 s alone and 8-15 s beside another worker). Dask's nanny does the same.
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _one_thread_per_worker():
+    import os
+
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    for k in _THREAD_VARS:
+        os.environ.setdefault(k, "1")  # a value the user set is kept
     try:
-        yield executor, slots(executor)
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _run_local(executor, n_slots: int):
+    try:
+        yield executor, n_slots
     except BaseException:
         _stop_workers(executor)  # the local workers and their kernels
         executor.shutdown(wait=False, cancel_futures=True)
