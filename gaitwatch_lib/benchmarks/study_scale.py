@@ -9,7 +9,8 @@ and (``against``) with the library and notebooks of an older git revision
 (a temporary worktree first on ``PYTHONPATH``; its ``summary.csv`` is
 compared byte for byte with this checkout's): the wall time, the trials per
 minute and the peak memory of the whole process tree (the command, its
-workers and their kernels; read from ``/proc`` every 0.2 s, so on Linux
+workers and their kernels: the sum of their proportional set sizes, each
+shared page counted once; read from ``/proc`` every 0.5 s, so on Linux
 only: elsewhere it is not reported). Simulating is not timed. The machine is
 shared and noisy: compare the columns of one run (the ratios), not runs of
 different days. An older revision's first run also compiles its numba
@@ -54,23 +55,46 @@ def _children(pid: int) -> list[int]:
         return []
 
 
-def tree_rss_mb(pid: int) -> float | None:
-    """Resident memory (MB) of a process and all its descendants, from ``/proc``; None where there is none."""
+def _pss_kb(pid: int) -> int | None:
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as fh:
+            for line in fh:
+                if line.startswith("Pss:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def tree_rss_mb(pid: int, pss: bool = True) -> float | None:
+    """Memory (MB) of a process and all its descendants, from ``/proc``; None where there is none.
+
+    With ``pss`` (default) the proportional set size: a page shared by k
+    processes (the libraries every worker and kernel maps: numpy, scipy,
+    llvmlite, ...) counts 1/k in each, so the sum is the memory the tree
+    holds; the plain sum of resident sizes would count those pages once per
+    process. Falls back to the resident size where ``smaps_rollup`` is
+    missing (Linux before 4.14).
+    """
     if not Path("/proc").is_dir():
         return None
     total, todo = 0, [pid]
     while todo:
         p = todo.pop()
-        try:
-            with open(f"/proc/{p}/statm") as fh:
-                total += int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-        except (OSError, ValueError, IndexError):
-            continue
+        kb = _pss_kb(p) if pss else None
+        if kb is not None:
+            total += kb * 1024
+        else:
+            try:
+                with open(f"/proc/{p}/statm") as fh:
+                    total += int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+            except (OSError, ValueError, IndexError):
+                continue
         todo += _children(p)
     return total / 1e6
 
 
-def run_timed(manifest, out_dir, workers: int, sample_s: float = 0.2, pythonpath: str | None = None) -> dict:
+def run_timed(manifest, out_dir, workers: int, sample_s: float = 0.5, pythonpath: str | None = None) -> dict:
     """``gaitwatch study run MANIFEST --out OUT --workers W --force`` in a fresh process: seconds, peak MB, status.
 
     ``pythonpath``: a library checkout to run instead of this one (put first
@@ -223,7 +247,8 @@ def format_table(rows) -> str:
     head = f"{'trials':>6s}" + cols + "".join(cols + f"{'ratio':>9s}" for _ in kinds[1:])
     if "against" in kinds:
         head += "  summary.csv"
-    lines = ["gaitwatch study run --force (simulating not timed); ratio = its seconds / the first column's",
+    lines = ["gaitwatch study run --force (simulating not timed); ratio = its seconds / the first column's; "
+             "peak MB: the process tree's proportional set size (shared pages counted once)",
              "columns: " + " | ".join(names[k] for k in kinds), head]
     sizes = list(dict.fromkeys(r["size"] for r in rows))
     for n in sizes:

@@ -127,7 +127,8 @@ def job_series(manifest: str, results_dir: str, trial_id: str, out_dir: str) -> 
     """Write ``series/<trial id>.csv``; its path, or None for a trial without segments."""
     from gaitwatch_lib.reports.series import write_series
 
-    tv = _validations(manifest, results_dir, [trial_id], slim=False)[0]
+    s = _study(manifest)
+    tv = trial_validation(s["trials"][trial_id], s["profile"], results=results_dir)  # not kept: used once
     p = write_series(tv, out_dir, overwrite=True)
     return str(p) if p is not None else None
 
@@ -152,7 +153,22 @@ def job_report(job, out_dir: str, force: bool = False):
     from gaitwatch_lib.reports.kernels import warm_kernel
     from gaitwatch_lib.reports.runner import run_job
 
+    if _VALIDATIONS:  # the tuning is done (its jobs go first): what it kept is freed for the kernel's use
+        _VALIDATIONS.clear()
+        _release_memory()
     return run_job(job, Path(out_dir), force, kernel=warm_kernel(notebooks_dir()))
+
+
+def _release_memory() -> None:
+    """Collect garbage and give freed heap back to the system (glibc's malloc_trim; elsewhere gc only)."""
+    import ctypes
+    import gc
+    import sys
+
+    gc.collect()
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL("libc.so.6").malloc_trim(0)
 
 
 # --------------------------------------------------------------------------
@@ -417,7 +433,8 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
 def _for_paper(tv):
     """What the paper figures and the sync table need of a validation (the estimates of kf and inertial)."""
     keep = ("kf", "inertial")
-    segs = {s: dataclasses.replace(sv, estimates_deg={m: e for m, e in sv.estimates_deg.items() if m in keep})
+    segs = {s: dataclasses.replace(sv, estimates_deg={m: e for m, e in sv.estimates_deg.items() if m in keep},
+                                   gyro_y_dps=None, acc_xz_g=None, acc_saturated=None)
             for s, sv in tv.segments.items()}
     return dataclasses.replace(tv, segments=segs)
 
@@ -490,15 +507,17 @@ def open_executor(workers: int = 2, scheduler: str | None = None):
 #: threads outnumber the cores and spin waiting for each other (measured: a freezing trial's validation,
 #: its least squares on LAPACK, 1.4 s alone and 8-15 s beside another worker). Dask's nanny does the same.
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: (Dask's nanny also sets MALLOC_TRIM_THRESHOLD_=65536; here it made the validations and tuning 1.6-1.8x slower.)
+_WORKER_ENV = {k: "1" for k in _THREAD_VARS}
 
 
 @contextlib.contextmanager
 def _one_thread_per_worker():
     import os
 
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    for k in _THREAD_VARS:
-        os.environ.setdefault(k, "1")  # a value the user set is kept
+    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
+    for k, v in _WORKER_ENV.items():
+        os.environ.setdefault(k, v)  # a value the user set is kept
     try:
         yield
     finally:
