@@ -168,24 +168,32 @@ def test_recordings_that_do_not_overlap_are_refused(tmp_path, seed):
 
 
 def test_study_run_on_a_real_shaped_study_builds_every_report(walk, tmp_path):
-    """No truth, no manoeuvres; a turn, a two-marker thigh and recordings that do not overlap: exit 0,
-    every report built (the refused trial's says what failed), series/ written, no rows of the refused trial."""
+    """No truth, no manoeuvres; a turn, a two-marker thigh, a capture with the lab's own marker labels
+    (a [markers] table) and recordings that do not overlap: exit 0, every report built (the refused
+    trial's says what failed), series/ written, no rows of the refused trial."""
+    from gaitwatch_lib.io.marker_sets import propose_marker_set
     from gaitwatch_lib.reports.jobs import run_study
 
     rec, mk, truth = walk
     apart_rec, apart_mk = _apart(1)
+    own = _relabelled(mk)
     st = _study(tmp_path / "study", [
         ("P01_turn", "normal_gait", rec, _turned(mk, t_turn_s=14.0)),
         ("P01_two_markers", "normal_gait", rec, _without(mk, ("left_back_thigh", "right_back_thigh"))),
+        ("P01_own_labels", "normal_gait", rec, own),
         ("P01_apart", "normal_gait", apart_rec, apart_mk)])
+    ms = propose_marker_set(own.labels).marker_set
+    st = replace(st, trials=tuple(replace(t, markers=ms) if t.id == "P01_own_labels" else t for t in st.trials))
+    manifest = write_study(st, tmp_path / "study" / "with_markers.toml")
     out = tmp_path / "out"
-    assert run_study(st.path, out, workers=2) == 0
+    assert run_study(manifest, out, workers=2) == 0
     built = {p.stem for p in out.glob("*.html")} - {"index"}
     assert built == {"device", "orientation", "qualisys"} | {f"trial_{t.id}" for t in st.trials}
     assert "synchronisation refused" in (out / "trial_P01_apart.html").read_text()
     summary = pd.read_csv(out / "summary.csv")
-    assert set(summary["trial"]) == {"P01_turn", "P01_two_markers"}
-    assert {p.name for p in (out / "series").glob("*.csv")} == {"P01_turn.csv", "P01_two_markers.csv"}
+    assert set(summary["trial"]) == {"P01_turn", "P01_two_markers", "P01_own_labels"}
+    assert {p.name for p in (out / "series").glob("*.csv")} == {"P01_turn.csv", "P01_two_markers.csv",
+                                                                "P01_own_labels.csv"}
     series = pd.read_csv(out / "series" / "P01_turn.csv")
     assert {"time_s", "left_thigh_qualisys_pitch_deg", "left_thigh_kf_pitch_deg"} <= set(series.columns)
 

@@ -188,15 +188,18 @@ def _strip_summary_outputs(nb) -> None:
             cell.outputs = [o for o in cell.outputs if SUMMARY_MIME not in o.get("data", {})]
 
 
-def is_current(job: ReportJob, out_dir: Path):
-    """The report built earlier from the same notebook, parameters, inputs and library, or None."""
+def is_current(job: ReportJob, out_dir: Path, key: str | None = None):
+    """The report built earlier from the same notebook, parameters, inputs and library, or None.
+
+    ``key``: the job's cache key, if the caller has computed it already.
+    """
     out_dir = Path(out_dir)
     html_path, meta_path = out_dir / f"{job.name}.html", out_dir / f"{job.name}.json"
     if not (html_path.exists() and meta_path.exists()):
         return None
     try:
         meta = json.loads(meta_path.read_text())
-        if meta.get("cache_key") == _cache_key(job):
+        if meta.get("cache_key") == (key or _cache_key(job)):
             return ReportResult(job, html_path, "skipped", summary=meta.get("summary", {}))
     except (OSError, ValueError):
         pass
@@ -217,7 +220,7 @@ def run_job(job: ReportJob, out_dir: Path, force: bool = False, timeout_s: int =
     meta_path = out_dir / f"{job.name}.json"
     key = _cache_key(job)
     if not force:
-        kept = is_current(job, out_dir)
+        kept = is_current(job, out_dir, key)
         if kept is not None:
             return kept
     t0 = time.perf_counter()
