@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.stats
 
 from gaitwatch_lib.validation.agreement import (bland_altman, cmc, icc, proportional_bias,
                                                  repeated_measures_loa)
@@ -14,7 +15,8 @@ MINI_WRIGHT = [512, 430, 520, 428, 500, 600, 364, 380, 658, 445, 432, 626, 260, 
 
 # Shrout & Fleiss (1979), Psychol Bull 86:420, table 2: 6 targets rated by 4 judges. They print
 # ICC(2,1) = 0.29, ICC(3,1) = 0.71, ICC(2,4) = 0.62, ICC(3,4) = 0.91; McGraw & Wong's (1996) A,1, C,1,
-# A,k and C,k are these.
+# A,k and C,k are these. (Their confidence intervals of this table are not checked against print here:
+# the printed interval digits were not available to us; the intervals are checked against pingouin below.)
 SHROUT_FLEISS = [[9, 2, 5, 8], [6, 1, 3, 2], [8, 4, 6, 8], [7, 1, 2, 6], [10, 5, 6, 9], [6, 2, 4, 7]]
 
 
@@ -86,14 +88,174 @@ def test_cmc_is_one_for_identical_waveforms_and_falls_with_differences():
 
 
 @pytest.mark.parametrize("call, match", [
-    (lambda: bland_altman([1.0, np.nan, 2.0, 3.0], [1, 2, 3, 4]), "a: 1 value"),
+    (lambda: bland_altman([1.0, np.inf, 2.0, 3.0], [1, 2, 3, 4]), "a: 1 value\\(s\\) are infinite"),
     (lambda: bland_altman([1.0, 2.0], [1.0, 2.0]), "at least 3"),
+    (lambda: bland_altman([1.0, np.nan, 2.0, 3.0], [1, 2, 3, np.nan]), "2 pair\\(s\\) without NaN \\(2 dropped\\)"),
+    (lambda: repeated_measures_loa([1, 2, 3], [1, 2, 4], subject=[0, 0]), "subject: 2 labels for 3 pairs"),
+    (lambda: icc(SHROUT_FLEISS, "A,1", confidence=1.0), "confidence=1.0"),
+    (lambda: icc([[1.0, np.nan], [2.0, 3.0]]), "ratings: 1 row\\(s\\) without NaN \\(1 dropped\\)"),
     (lambda: bland_altman([1, 2, 3], [1, 2, 3], confidence=95), "confidence=95"),
     (lambda: repeated_measures_loa([1, 2, 3], [1, 2, 4], subject=[0, 0, 0]), "at least 2 are needed"),
     (lambda: icc(SHROUT_FLEISS, "ICC(2,1)"), "form='ICC\\(2,1\\)'"),
     (lambda: icc([1, 2, 3]), "ratings: shape"),
+    (lambda: icc([[1.0, np.inf], [2.0, 3.0]]), "ratings: 1 value\\(s\\) are infinite"),
     (lambda: cmc(np.zeros((3, 1, 10))), "curves: shape"),
 ])
 def test_bad_input_is_refused_naming_the_argument(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+# --------------------------------------------------------------------------------------------------------
+# Independent implementation. pingouin 0.7.0 (intraclass_corr) is the reference implementation of these ICCs
+# and their intervals, but it is not a dependency of the project: it pulls scikit-learn, joblib,
+# threadpoolctl, statsmodels, patsy, formulaic, interface-meta, narwhals, wrapt, seaborn, xarray,
+# pandas-flavor and tabulate (13 packages, none used by the library) for one test. Its numbers on the
+# Shrout & Fleiss table were computed once with pingouin 0.7.0 (numpy 2.4.6, scipy 1.17.1, pandas 3.1.2),
+# unrounded (pingouin.config._no_rounding), and are frozen here. pingouin's rows and McGraw & Wong's forms
+# coincide by definition: "ICC(A,1)" = A,1, "ICC(C,1)" = C,1, "ICC(A,k)" = A,k, "ICC(C,k)" = C,k (pingouin's
+# A,k interval is the Spearman-Brown transform of its A,1 interval, algebraically McGraw & Wong's A,k row).
+# --------------------------------------------------------------------------------------------------------
+PINGOUIN_SHROUT_FLEISS = {
+    "A,1": (0.28976377952755916, (0.018786513374712058, 0.7610843696489527)),
+    "C,1": (0.7148407148407154, (0.34246476503392614, 0.9458582599553597)),
+    "A,k": (0.6200505475989893, (0.07113681530250353, 0.9272320401677219)),
+    "C,k": (0.9093155423770697, (0.6756747138163055, 0.9858916781690623)),
+}
+PINGOUIN_F, PINGOUIN_P = 11.027247956403299, 0.000134566516484335  # its F (ICC(A,1) row) and pval
+
+
+@pytest.mark.parametrize("form", ["A,1", "C,1", "A,k", "C,k"])
+def test_icc_and_interval_equal_pingouin_0_7_0(form):
+    r = icc(SHROUT_FLEISS, form)
+    value, (low, high) = PINGOUIN_SHROUT_FLEISS[form]
+    assert abs(r.value - value) < 1e-9 and abs(r.ci[0] - low) < 1e-9 and abs(r.ci[1] - high) < 1e-9
+    assert abs(r.f_value - PINGOUIN_F) < 1e-9 and abs(r.p_value - PINGOUIN_P) < 1e-12
+    assert (r.df1, r.df2, r.confidence) == (5, 15, 0.95)
+
+
+def _icc_by_least_squares(x, form, confidence=0.95):
+    """The ICC and its interval from another route: the mean squares of a least-squares fit of the additive
+    two-way model (dummy columns for rows and columns, numpy's lstsq), and for A the Satterthwaite degrees of
+    freedom in Shrout & Fleiss' (1979) form, as pingouin writes it (with F_J = MS_C / MS_E)."""
+    x = np.asarray(x, float)
+    n, k = x.shape
+    y = x.ravel()
+    rows, cols = np.repeat(np.arange(n), k), np.tile(np.arange(k), n)
+    design = np.column_stack([np.ones(n * k)] + [(rows == i) * 1.0 for i in range(1, n)]
+                             + [(cols == j) * 1.0 for j in range(1, k)])
+    fit = design @ np.linalg.lstsq(design, y, rcond=None)[0]
+    rows_only = np.column_stack([np.ones(n * k)] + [(rows == i) * 1.0 for i in range(1, n)])
+    cols_only = np.column_stack([np.ones(n * k)] + [(cols == j) * 1.0 for j in range(1, k)])
+    sse = np.sum((y - fit) ** 2)
+    ss_r = np.sum((y - cols_only @ np.linalg.lstsq(cols_only, y, rcond=None)[0]) ** 2) - sse
+    ss_c = np.sum((y - rows_only @ np.linalg.lstsq(rows_only, y, rcond=None)[0]) ** 2) - sse
+    msr, msc, mse = ss_r / (n - 1), ss_c / (k - 1), sse / ((n - 1) * (k - 1))
+    q = 0.5 + confidence / 2
+    f = scipy.stats.f.ppf
+    if form.startswith("C"):
+        fl, fu = msr / mse / f(q, n - 1, (n - 1) * (k - 1)), msr / mse * f(q, (n - 1) * (k - 1), n - 1)
+        one = ((msr - mse) / (msr + (k - 1) * mse), (fl - 1) / (fl + k - 1), (fu - 1) / (fu + k - 1))
+        return one if form == "C,1" else ((msr - mse) / msr, 1 - 1 / fl, 1 - 1 / fu)
+    r = (msr - mse) / (msr + (k - 1) * mse + k * (msc - mse) / n)
+    fj = msc / mse
+    v = ((n - 1) * (k - 1) * (k * r * fj + n * (1 + (k - 1) * r) - k * r) ** 2
+         / ((n - 1) * k ** 2 * r ** 2 * fj ** 2 + (n * (1 + (k - 1) * r) - k * r) ** 2))
+    fu_, fl_ = f(q, n - 1, v), f(q, v, n - 1)
+    lo = n * (msr - fu_ * mse) / (fu_ * (k * msc + (k * n - k - n) * mse) + n * msr)
+    hi = n * (fl_ * msr - mse) / (k * msc + (k * n - k - n) * mse + n * fl_ * msr)
+    if form == "A,1":
+        return r, lo, hi
+    sb = lambda p: k * p / (1 + (k - 1) * p)  # noqa: E731  Spearman-Brown
+    return sb(r), sb(lo), sb(hi)
+
+
+@pytest.mark.parametrize("form", ["A,1", "C,1", "A,k", "C,k"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_icc_equals_a_least_squares_formulation_on_random_tables(form, seed):
+    rng = np.random.default_rng(seed)
+    x = rng.normal(0, 5, (12, 1)) + rng.normal(0, 1, (1, 3)) + rng.normal(0, 2, (12, 3))
+    r = icc(x, form, confidence=0.9)
+    ref = _icc_by_least_squares(x, form, confidence=0.9)
+    assert max(abs(r.value - ref[0]), abs(r.ci[0] - ref[1]), abs(r.ci[1] - ref[2])) < 1e-9
+
+
+def test_icc_drops_rows_with_nan_and_says_how_many():
+    with_nan = np.vstack([SHROUT_FLEISS, [np.nan, 1.0, 2.0, 3.0]])
+    r = icc(with_nan, "A,1")
+    assert r.n_dropped == 1 and r.n_subjects == 6 and r.value == icc(SHROUT_FLEISS, "A,1").value
+
+
+def test_bland_altman_bias_interval_equals_scipy_one_sample_t_interval():
+    ba = bland_altman(WRIGHT, MINI_WRIGHT, confidence=0.9)
+    ci = scipy.stats.ttest_1samp(np.subtract(WRIGHT, MINI_WRIGHT), 0.0).confidence_interval(0.9)
+    assert abs(ba.bias_ci[0] - ci.low) < 1e-9 and abs(ba.bias_ci[1] - ci.high) < 1e-9
+
+
+def test_bland_altman_drops_nan_pairs_and_says_how_many():
+    a, b = WRIGHT + [np.nan, 300.0], MINI_WRIGHT + [310.0, np.nan]
+    ba = bland_altman(a, b)
+    assert (ba.n, ba.n_dropped) == (17, 2) and ba.bias == bland_altman(WRIGHT, MINI_WRIGHT).bias
+
+
+def test_proportional_bias_equals_numpy_polyfit_and_pearson_test():
+    rng = np.random.default_rng(5)
+    truth = rng.uniform(-40, 40, 50)
+    a, b = 1.05 * truth + rng.normal(0, 2, 50), truth + rng.normal(0, 2, 50)
+    pb = proportional_bias(a, b)
+    x, d = (a + b) / 2, a - b
+    coef, cov = np.polyfit(x, d, 1, cov=True)  # cov scaled by the residual variance on n - 2 df
+    t = scipy.stats.t.ppf(0.975, 48)
+    assert abs(pb.slope - coef[0]) < 1e-9 and abs(pb.intercept - coef[1]) < 1e-9
+    assert abs(pb.slope_ci[1] - (coef[0] + t * np.sqrt(cov[0, 0]))) < 1e-9
+    assert abs(pb.intercept_ci[0] - (coef[1] - t * np.sqrt(cov[1, 1]))) < 1e-9
+    assert abs(pb.p_value - scipy.stats.pearsonr(x, d).pvalue) < 1e-9  # the slope test is the r test
+    assert pb.n == 50 and pb.n_dropped == 0
+
+
+def test_repeated_measures_components_equal_scipy_one_way_anova():
+    rng = np.random.default_rng(11)
+    m = [3, 5, 2, 8, 4, 6]
+    subj = np.repeat(np.arange(6), m)
+    b = rng.normal(20, 5, subj.size)
+    a = b + rng.normal(0, 1.5, 6)[subj] + rng.normal(0.3, 1.0, subj.size)
+    rm = repeated_measures_loa(a, b, subj)
+    groups = [(a - b)[subj == i] for i in range(6)]
+    pooled = sum(np.var(g, ddof=1) * (g.size - 1) for g in groups) / (subj.size - 6)
+    n, lam = subj.size, (subj.size ** 2 - np.sum(np.square(m))) / (5 * subj.size)
+    f = scipy.stats.f_oneway(*groups).statistic  # MS_b / MS_w, computed by scipy
+    assert abs(rm.sd_within ** 2 - pooled) < 1e-9
+    assert abs(rm.sd_between ** 2 - (f - 1) * pooled / lam) < 1e-9
+    assert abs(rm.sd ** 2 - (rm.sd_between ** 2 + pooled)) < 1e-9 and rm.n == n
+
+
+def test_repeated_measures_intervals_cover_at_about_the_nominal_rate():
+    # MOVER (Zou 2013): 400 simulated studies of 10 subjects x 4 strides, between SD 1, within SD 1, bias 0.5
+    rng = np.random.default_rng(2)
+    subj = np.repeat(np.arange(10), 4)
+    true_hi = 0.5 + 1.959963984540054 * np.sqrt(2.0)
+    hits_hi = hits_bias = 0
+    for _ in range(400):
+        d = 0.5 + rng.normal(0, 1, 10)[subj] + rng.normal(0, 1, 40)
+        rm = repeated_measures_loa(d, np.zeros(40), subj)
+        hits_hi += rm.loa_high_ci[0] <= true_hi <= rm.loa_high_ci[1]
+        hits_bias += rm.bias_ci[0] <= 0.5 <= rm.bias_ci[1]
+    assert 0.90 <= hits_hi / 400 <= 0.99 and 0.91 <= hits_bias / 400 <= 0.985
+
+
+def test_repeated_measures_drop_nan_pairs_with_their_labels():
+    rm = repeated_measures_loa([1.0, 2.0, np.nan, 4.0, 5.0, 7.0], [1.0, 1.5, 2.0, 3.0, 4.0, 6.5],
+                               subject=["p1", "p1", "p1", "p2", "p2", "p2"])
+    assert (rm.n, rm.n_dropped, rm.n_subjects) == (5, 1, 2)
+    assert rm.ci_method.startswith("bias: t") and "MOVER (Zou 2013)" in rm.ci_method
+
+
+def test_cmc_equals_its_definition_through_per_frame_and_per_cycle_variances():
+    # Ferrari et al. (2010), eq. for the CMC between protocols: numerator = mean over (cycle, frame) of the
+    # sample variance across systems, denominator = mean over cycles of the sample variance of all the
+    # cycle's values (the same definition computed another way)
+    rng = np.random.default_rng(4)
+    f = np.linspace(0, 2 * np.pi, 101)
+    y = 20 * np.sin(f)[None, None, :] + rng.normal(0, 2, (6, 3, 101)) + np.array([0, 1, -1])[None, :, None]
+    ref = np.sqrt(1 - np.var(y, axis=1, ddof=1).mean() / np.var(y.reshape(6, -1), axis=1, ddof=1).mean())
+    assert abs(cmc(y) - ref) < 1e-9
