@@ -143,6 +143,12 @@ THIGH_GAIT = periodic_curve([(0.0, 23.0), (0.1, 21.0), (0.3, 5.0), (0.5, -14.0),
 #: Knee flexion over a gait cycle, degrees: loading ~15, swing peak ~60 at 72 %.
 KNEE_GAIT = periodic_curve([(0.0, 3.0), (0.13, 16.0), (0.4, 4.0), (0.6, 37.0), (0.72, 57.0),
                             (0.85, 28.0), (0.95, 4.0)])
+#: Phase of a leg's toe-off (final contact) in :func:`gait_motion`'s cycle (heel strike at 0): the
+#: model's stance ends at 60 % of the cycle, the classic 60/40 stance/swing split with the other leg's
+#: heel strike at 50 % and 10 % of double support after it; it is the knee keypoint (0.6, 37 deg) of
+#: :data:`KNEE_GAIT` (the knee flexing fast in pre-swing) and, within 0.01 cycle, where the ankle is
+#: furthest behind the hip (the most posterior ankle of Zeni et al. 2008's final contact).
+TOE_OFF_PHASE = 0.6
 
 
 def impact_kernel(fs_hz: float, freq_hz: float, zeta: float, pulse_s: float = 0.012,
@@ -221,6 +227,10 @@ class BodyMotion:
         Times of foot contacts (impacts), with ``impact_g`` the shank peak of each.
     impact_g : dict side -> list of float
     events : list of (t_s, label)
+    toe_offs_s : dict side -> list of float
+        Times of the final contacts (toe-offs): gait at :data:`TOE_OFF_PHASE`
+        of each leg's cycle while walking, jumps at take-off; empty where
+        there are none (leg swing), or where a motion does not define them.
     """
 
     t_s: np.ndarray
@@ -235,6 +245,7 @@ class BodyMotion:
     impact_g: dict = field(default_factory=dict)
     events: list = field(default_factory=list)
     anthro: Anthropometry = field(default_factory=Anthropometry)
+    toe_offs_s: dict = field(default_factory=dict)
 
     def knee_m(self, side):
         return self.hip_m[side] + self.thigh_R[side][:, :, 2] * self.anthro.thigh_m
@@ -297,7 +308,9 @@ def gait_motion(t, plan: GaitPlan, rng: np.random.Generator, anthro: Anthropomet
     (about +-2 cm), sways once per stride, rotates (yaw +-4 deg) and tilts;
     legs have out-of-plane roll (ab/adduction) and yaw (internal rotation) of
     a few degrees, so the sagittal model of a biaxial unit is not exact.
-    Foot contacts are at phase 0 of each leg.
+    Foot contacts are at phase 0 of each leg, toe-offs at
+    :data:`TOE_OFF_PHASE` (both only where the activity exceeds 0.3: not in
+    standing, not in the trembling of a freeze); neither draws a random number.
 
     Overground with ``plan.heading_rad`` (``psi``), the pelvis follows
     ``p = integral of speed [cos psi, sin psi] dt`` with the bob, surge and
@@ -314,7 +327,7 @@ def gait_motion(t, plan: GaitPlan, rng: np.random.Generator, anthro: Anthropomet
     phase_l = phase_r + 0.5
     amp = plan.amplitude * (1.0 + 0.06 * smooth_noise(rng, n, fs, 1.0))
     sway = lambda s: np.radians(s) * smooth_noise(rng, n, fs, 2.0)  # noqa: E731
-    legs, hs, imp = {}, {}, {}
+    legs, hs, imp, to = {}, {}, {}, {}
     speed_scale = np.clip(plan.speed_ms / 1.11, 0.2, 2.0)
     for side, ph in (("right", phase_r), ("left", phase_l)):
         offs = rng.normal(0, 1.0)
@@ -341,6 +354,8 @@ def gait_motion(t, plan: GaitPlan, rng: np.random.Generator, anthro: Anthropomet
         k = np.flatnonzero(np.diff(np.floor(ph)) > 0) + 1
         k = k[act[k] > 0.3]
         hs[side] = list(t[k])
+        k_to = np.flatnonzero(np.diff(np.floor(ph - TOE_OFF_PHASE)) > 0) + 1
+        to[side] = list(t[k_to[act[k_to] > 0.3]])
         imp[side] = list((1.2 + 1.6 * speed_scale[k] ** 1.5) * amp[k] * act[k]
                          * rng.uniform(0.75, 1.25, k.size))
     # pelvis path
@@ -378,7 +393,7 @@ def gait_motion(t, plan: GaitPlan, rng: np.random.Generator, anthro: Anthropomet
         arms[side] = (swing + np.radians(2.0) * smooth_noise(rng, n, fs, 1.5),
                       _side_sign(side) * np.radians(8.0) + np.radians(2.0) * act * np.sin(4 * np.pi * ph))
     return _assemble(t, pelvis, pel_yaw, pel_roll, trunk, legs, arms, anthro,
-                     heel_strikes_s=hs, impact_g=imp)
+                     heel_strikes_s=hs, impact_g=imp, toe_offs_s=to)
 
 
 # --------------------------------------------------------------------------
@@ -423,7 +438,8 @@ def leg_swing_motion(t, swings, rng: np.random.Generator, anthro: Anthropometry)
                 _side_sign(s) * np.radians(15.0) + np.radians(3.0) * smooth_noise(rng, n, fs, 2.0))
             for s in ("left", "right")}
     return _assemble(t, pelvis, pel_yaw, pel_roll, trunk, legs, arms, anthro,
-                     heel_strikes_s={"left": [], "right": []}, impact_g={"left": [], "right": []})
+                     heel_strikes_s={"left": [], "right": []}, impact_g={"left": [], "right": []},
+                     toe_offs_s={"left": [], "right": []})
 
 
 # --------------------------------------------------------------------------
@@ -537,6 +553,7 @@ def jumping_motion(t, jumps, rng: np.random.Generator, anthro: Anthropometry) ->
     imp = [rng.uniform(7.0, 12.0) for _ in landings]
     return _assemble(t, pelvis, pel_yaw, pel_roll, trunk, legs, arms, anthro,
                      heel_strikes_s={"left": list(landings), "right": list(landings)},
+                     toe_offs_s={"left": list(takeoffs), "right": list(takeoffs)},
                      impact_g={"left": [0.4 * a for a in imp], "right": [0.4 * a for a in imp]},
                      events=[(x, "takeoff") for x in takeoffs] + [(x, "landing") for x in landings])
 

@@ -155,6 +155,8 @@ def write_trial_truth(truth: dict, stem: Path, overwrite: bool = False) -> Path:
         "events": {"t_s": [e[0] for e in truth["events"]], "label": [e[1] for e in truth["events"]]},
         "heel_strikes_s": truth["heel_strikes_s"],
     }
+    if "toe_offs_s" in truth:  # final contacts (gaitwatch_lib.simulate.body.TOE_OFF_PHASE)
+        doc["toe_offs_s"] = truth["toe_offs_s"]
     for key in ("qualisys_timestamp_error_s", "lab_heading_deg", "lab_origin_mm", "walkway_m", "markers_absent",
                 "markers_missing", "variant"):
         if key in truth:
@@ -167,7 +169,8 @@ def write_trial_truth(truth: dict, stem: Path, overwrite: bool = False) -> Path:
              "on the GaitWatch time axis time_s; biases at 2 Hz on bias_time_s. A bias is in physical units\n"
              "(deg/s, g) on top of the TRUE constants of device_true.toml: the raw count offset is k * bias.\n"
              "pelvis_lab_mm and pelvis_heading_lab_deg (deg from the lab's +X towards +Y) at 20 Hz on\n"
-             "path_time_s. qualisys_clock.timestamp_error_s: the QTM header's start minus the true one."),
+             "path_time_s. qualisys_clock.timestamp_error_s: the QTM header's start minus the true one.\n"
+             "heel_strikes_s and toe_offs_s: each leg's true initial and final contacts (GaitWatch clock, s)."),
         overwrite)
 
 

@@ -352,6 +352,10 @@ def simulate_trial(experiment: str, seed: int, device: DeviceProfile | None = No
         ``qualisys_timestamp_error_s`` (QTM header minus true start),
         ``imu_marker_misalignment_deg`` {leg unit: float}, ``events``,
         ``experiment``, ``seed``, ``variant`` (:meth:`TrialVariant.to_dict`),
+        ``heel_strikes_s`` and ``toe_offs_s`` {side: [s]} the true initial and
+        final contacts of each leg (GaitWatch clock; toe-off at
+        :data:`~gaitwatch_lib.simulate.body.TOE_OFF_PHASE` of the gait cycle,
+        take-off of a jump),
         ``lab_heading_deg``, ``lab_origin_mm``, ``walkway_m`` (0 in place),
         ``markers_absent`` (labels not in the file), ``markers_missing``
         {label: [t0_s, t1_s, how]}, ``path_time_s`` (20 Hz), ``pelvis_lab_mm``
@@ -447,6 +451,7 @@ def simulate_trial(experiment: str, seed: int, device: DeviceProfile | None = No
         heading_deg=float(heading), noise_scale=float(noise_scale),
         events=sorted((float(a), str(b)) for a, b in body.events),
         heel_strikes_s={s: [float(x) for x in v] for s, v in body.heel_strikes_s.items()},
+        toe_offs_s={s: [float(x) for x in v] for s, v in body.toe_offs_s.items()},
         variant=variant.to_dict(), lab_heading_deg=float(lab_heading),
         lab_origin_mm=[float(x) for x in origin], walkway_m=float(walkway or 0.0),
         markers_absent=list(absent),

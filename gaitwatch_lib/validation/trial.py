@@ -42,12 +42,14 @@ from gaitwatch_lib.errors import GaitWatchError, SynchronisationError
 from gaitwatch_lib.io.marker_sets import LAB_MARKER_SET
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 from gaitwatch_lib.validation.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
-from gaitwatch_lib.io.markers import MarkerNotFoundError
+from gaitwatch_lib.io.markers import MarkerData, MarkerNotFoundError
 from gaitwatch_lib.io.qualisys import read_markers
 from gaitwatch_lib.validation.marker_pitch import segment_pitch
+from gaitwatch_lib.validation.gait_events import (ANKLE_FC_OFFSET_S, ANKLE_IC_OFFSET_S, SideEvents, alternating,
+    imu_gait_events, marker_gait_events)
 from gaitwatch_lib.io.recording import read_recording
 from gaitwatch_lib.validation.synchronisation import estimate_sync
-from gaitwatch_lib.io.truth import load_truth
+from gaitwatch_lib.io.truth import load_truth, truth_contacts
 
 SEGMENTS = LEG_UNITS  #: left_thigh, left_shank, right_thigh, right_shank
 
@@ -103,6 +105,10 @@ class TrialValidation:
     subject: str = ""
     sync_error: object = None  #: the SynchronisationError of a refused synchronisation (with ``evidence``)
     marker_notes: dict = field(default_factory=dict)  #: segment -> how its pitch was found (two-marker, ...)
+    #: side ('left', 'right') -> {"imu": SideEvents or None, "markers": SideEvents or None (GaitWatch clock),
+    #: "markers_note": str, "capture_s": (start, end) of the capture or None, "truth_ic_s",
+    #: "truth_fc_s": ndarray or None}, see :func:`trial_events`
+    events: dict = field(default_factory=dict)
 
     @property
     def validated(self) -> bool:
@@ -195,6 +201,125 @@ def _capture_quiet(rates, fs_hz: float, inside) -> slice:
     return q
 
 
+def _find_label(labels, names) -> str | None:
+    """The capture's label whose last part (after a ``Subject:`` prefix) is one of ``names`` (any case)."""
+    want = {n.lower() for n in names}
+    for lab in labels:
+        if str(lab).split(":")[-1].lower() in want:
+            return lab
+    return None
+
+
+def capture_gait_events(markers: MarkerData, side: str, marker_set, **options) -> SideEvents:
+    """One leg's marker events in a capture: heel and toe markers if it has them, else the ankle.
+
+    Parameters
+    ----------
+    markers : MarkerData
+        The capture (lab frame mm, Z up; see :mod:`gaitwatch_lib.conventions`).
+    side : {"left", "right"}
+    marker_set : MarkerSet
+        Names the pelvis markers and the shank's lower (ankle) marker
+        (:mod:`gaitwatch_lib.io.marker_sets`).
+    **options
+        Passed to :func:`~gaitwatch_lib.validation.gait_events.marker_gait_events`.
+
+    Returns
+    -------
+    SideEvents
+        On the capture's own clock (s from its first frame); ``source`` names
+        the markers used. With the shank's lower marker as the ankle, the
+        events are shifted by :data:`~gaitwatch_lib.validation.gait_events.ANKLE_IC_OFFSET_S` and
+        :data:`~gaitwatch_lib.validation.gait_events.ANKLE_FC_OFFSET_S` unless ``options`` set them.
+
+    Raises
+    ------
+    ValueError
+        ``side`` not left or right, or no pelvis pair or ankle marker in the capture.
+
+    Notes
+    -----
+    Heel and toe markers are found by the usual labels (``LHEE``, ``RTOE``,
+    ``left_heel``, with or without a ``Subject:`` prefix); Zeni et al. 2008
+    use them. Without them the ankle marker stands for both, a substitute
+    whose extremes lag the foot's: the lags are the constants above.
+    """
+    if side not in ("left", "right"):
+        raise ValueError(f"side={side!r}: must be 'left' or 'right'")
+    s = side[0].upper()
+    heel = _find_label(markers.labels, [f"{s}HEE", f"{s}HEEL", f"{side}_heel"])
+    toe = _find_label(markers.labels, [f"{s}TOE", f"{side}_toe"])
+    pelvis = getattr(marker_set, "pelvis", None)
+    if not pelvis or any(p not in markers.labels for p in pelvis):
+        raise ValueError(f"marker_set {getattr(marker_set, 'name', marker_set)!r}: pelvis {pelvis!r} not in the "
+                         f"capture's labels; the walking direction needs a left and a right pelvis marker")
+    if heel and toe:
+        ic, fc, src = markers.marker(heel), markers.marker(toe), f"markers: heel {heel}, toe {toe}"
+    else:
+        ankle = marker_set.segment(f"{side}_shank").lower
+        if ankle not in markers.labels:
+            raise ValueError(f"no heel/toe markers and the ankle marker {ankle!r} is not in the capture")
+        ic = fc = markers.marker(ankle)
+        src = f"markers: ankle {ankle} (no heel/toe markers)"
+        options = {"ic_offset_s": ANKLE_IC_OFFSET_S, "fc_offset_s": ANKLE_FC_OFFSET_S, **options}
+    t = np.arange(markers.n_frames) / markers.rate_hz
+    return marker_gait_events(t, ic, fc, markers.marker(pelvis[0]), markers.marker(pelvis[1]), source=src, **options)
+
+
+def trial_events(sig, skipped: dict, truth=None, markers=None, marker_set=None, sync=None) -> dict:
+    """Each leg's gait events of a trial, from its shank unit, from the markers and from the truth.
+
+    Parameters
+    ----------
+    sig : CalibratedSignals
+        The calibrated recording (:func:`~gaitwatch_lib.device.profile.calibrate_recording`).
+    skipped : dict
+        Segments without data (their side gets no IMU events).
+    truth : dict, optional
+        A simulated trial's truth document (:func:`~gaitwatch_lib.io.truth.load_truth`).
+    markers : MarkerData, optional
+    marker_set : MarkerSet, optional
+    sync : SyncResult, optional
+        Maps the capture's clock onto the GaitWatch's; without it no marker events.
+
+    Returns
+    -------
+    dict
+        The layout of :attr:`TrialValidation.events`: times in s on the
+        GaitWatch clock. IMU events (:func:`~gaitwatch_lib.validation.gait_events.imu_gait_events`)
+        and marker events (:func:`capture_gait_events`)
+        are kept only where the two legs alternate (walking). Frames and signs:
+        see :mod:`gaitwatch_lib.conventions`.
+    """
+    imu, mk, notes = {}, {}, {}
+    for side in ("left", "right"):
+        seg = f"{side}_shank"
+        imu[side] = None if seg in skipped else imu_gait_events(
+            sig.gyro_dps[seg][:, 1], sig.fs_hz, sig.acc_g[seg][:, [0, 2]], t0_s=float(sig.time_s[0]))
+        mk[side], notes[side] = None, "no synchronisation" if sync is None else ""
+        if sync is not None and markers is not None:
+            try:
+                ev = capture_gait_events(markers, side, marker_set)
+            except (MarkerNotFoundError, ValueError, KeyError) as exc:
+                notes[side] = f"no marker events: {exc}"
+            else:
+                mk[side] = SideEvents(sync.to_gaitwatch_time(ev.ic_s), sync.to_gaitwatch_time(ev.fc_s),
+                                      ev.mid_swing_s, ev.source, ev.dropped_in_turns)
+                notes[side] = f"{ev.source}; {ev.dropped_in_turns} event(s) dropped in turns"
+    span = None
+    if sync is not None and markers is not None:
+        span = tuple(float(x) for x in sync.to_gaitwatch_time([0.0, (markers.n_frames - 1) / markers.rate_hz]))
+    out = {}
+    for side, other in (("left", "right"), ("right", "left")):
+        row = {}
+        for key, evs in (("imu", imu), ("markers", mk)):
+            ev, ot = evs[side], evs[other]
+            row[key] = ev if ev is None or ot is None else alternating(ev, ot)
+        ic, fc = truth_contacts(truth, side) if truth is not None else (None, None)
+        out[side] = {**row, "markers_note": notes[side], "capture_s": span, "truth_ic_s": ic, "truth_fc_s": fc}
+    return out
+
+
 def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, marker_method: str = "triangle",
                    plane: str = "segment", forward_axis="+x", with_truth: bool = True,
                    method_params: dict | None = None) -> TrialValidation:
@@ -245,7 +370,8 @@ def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, m
     t = sig.time_s
     markers = read_markers(trial.qualisys)
     marker_set = getattr(trial, "markers", None) or LAB_MARKER_SET
-    problems, skipped, notes = [], dict(_flat_units(sig, SEGMENTS, fs)), {}
+    flat = _flat_units(sig, SEGMENTS, fs)
+    problems, skipped, notes = [], dict(flat), {}
     for seg, why in skipped.items():
         problems.append(f"{seg} skipped: {why}")
     if not (20.0 <= markers.rate_hz <= 2000.0):
@@ -278,7 +404,8 @@ def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, m
     def refused(exc):
         problems.append(f"synchronisation failed: {exc}")
         return TrialValidation(trial.id, trial.experiment, fs, t, None, slice(0, 0), {}, skipped, problems,
-                               truth_sync, trial.subject, sync_error=exc, marker_notes=notes)
+                               truth_sync, trial.subject, sync_error=exc, marker_notes=notes,
+                               events=trial_events(sig, flat, truth))
 
     if not mpitch:
         return refused(SynchronisationError(
@@ -327,7 +454,8 @@ def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, m
         segs[seg] = SegmentValidation(seg, ref, ests, offs, tr, gap, float(sat.mean()), detect_cycles(w, fs),
                                       w, a, sig.saturated[f"{seg}/acc"])
     return TrialValidation(trial.id, trial.experiment, fs, t, sync, quiet, segs, skipped, problems, truth_sync,
-                           trial.subject, marker_notes=notes)
+                           trial.subject, marker_notes=notes,
+                           events=trial_events(sig, flat, truth, markers, marker_set, sync))
 
 
 def validate_trial_flagged(trial, profile, methods=METHODS, **options) -> TrialValidation:
