@@ -15,6 +15,8 @@ A TOML document::
     name = "Treadmill study 2014"
     device_profile = "default"        # or a path to a device-profile TOML
     description = "free text"         # optional
+    paper_methods = ["best-frozen", "lab-kf", "vqf"]  # optional: the paper outputs' methods (this default:
+                                      # gaitwatch_lib.reports.paper.resolve_methods)
 
     [simulation]                      # only in simulated studies
     seed = 20131210
@@ -248,6 +250,7 @@ class Study:
     description: str = ""
     path: Path | None = field(default=None, compare=False)
     markers: MarkerSet = LAB_MARKER_SET
+    paper_methods: tuple = ()
 
     def trial(self, trial_id: str) -> Trial:
         """The trial with id ``trial_id`` (KeyError listing the ids otherwise)."""
@@ -285,7 +288,7 @@ class Study:
 #: The keys a manifest may hold, per table (a misspelt key is refused, not ignored).
 KEYS = {
     "manifest": ("format", "format_version", "name", "device_profile", "description", "simulation",
-                 "subjects", "recordings", "trials", "markers"),
+                 "subjects", "recordings", "trials", "markers", "paper_methods"),
     "simulation": ("seed", "generator", "noise_scale"),
     "subjects": ("id", "height_m", "thigh_length_m", "shank_length_m", "notes"),
     "recordings": ("id", "chapter", "manoeuvre", "unit", "sensor", "axis", "gaitwatch", "truth", "notes"),
@@ -464,7 +467,21 @@ def parse_study(doc: dict, path) -> Study:
     return Study(name=name, root=root, device_profile=prof, subjects=tuple(subjects),
                  recordings=tuple(recordings), trials=tuple(trials), simulation=sim,
                  description=_str(doc, "description", path, "manifest", required=False), path=path,
-                 markers=markers)
+                 markers=markers, paper_methods=_paper_methods(doc, path))
+
+
+def _paper_methods(doc: dict, path) -> tuple:
+    """The manifest's ``paper_methods``, a list of names; () when absent.
+
+    Which names exist is checked where the methods are known, before a study
+    run starts (:func:`gaitwatch_lib.reports.paper.check_methods`).
+    """
+    if "paper_methods" not in doc:
+        return ()
+    v = doc["paper_methods"]
+    if not (isinstance(v, list) and v and all(isinstance(m, str) for m in v)):
+        raise FileFormatError(path, f"paper_methods is {v!r}; expected a non-empty list of method names")
+    return tuple(v)
 
 
 def load_study(path) -> Study:
@@ -545,6 +562,8 @@ def study_to_toml(study: Study, root: Path | None = None) -> str:
     out.append(f"device_profile = {_q(prof if prof == 'default' else rel(prof))}")
     if study.description:
         out.append(f"description = {_q(study.description)}")
+    if study.paper_methods:
+        out.append("paper_methods = [" + ", ".join(_q(m) for m in study.paper_methods) + "]")
     if study.simulation is not None:
         s = study.simulation
         out += ["", "[simulation]", f"seed = {int(s.seed)}", f"generator = {_q(s.generator)}",

@@ -184,7 +184,7 @@ def test_study_outputs_write_and_prune_the_series(study, tv, tmp_path, monkeypat
     monkeypatch.setattr(study_summary, "validate_study", lambda st, workers=1: results["vals"])
     monkeypatch.setattr(study_summary, "summary_frame",
                         functools.partial(study_summary.summary_frame, loo=False, per_trial=False))
-    monkeypatch.setattr(study_summary, "write_paper", lambda *a, **k: [])
+    monkeypatch.setattr(study_summary.paper, "write_paper", lambda *a, **k: ([], []))
     out = tmp_path / "out"
     study_summary.write_study_outputs(small, out)
     path = out / "series" / f"{tv.trial_id}.csv"

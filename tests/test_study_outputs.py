@@ -23,7 +23,8 @@ def two_trials():
 
 def test_summary_has_the_columns_and_rows_asked_for(two_trials):
     s = study_summary.summary_frame(two_trials, max_evaluations=30)
-    for col in ("experiment", "trial", "segment", "method", "rmse_deg", "bias_deg", "corr", "truth_rmse_deg"):
+    for col in ("experiment", "subject", "trial", "segment", "method", "rmse_deg", "bias_deg", "corr",
+                "truth_rmse_deg"):
         assert col in s.columns
     assert set(s["experiment"]) == {"normal_gait", "leg_swing"}
     assert set(s["segment"]) == {"left_thigh", "left_shank", "right_thigh", "right_shank"}
@@ -35,28 +36,7 @@ def test_summary_has_the_columns_and_rows_asked_for(two_trials):
     assert per.groupby("trial").mean().le(kf.groupby("trial").mean() + 1e-9).all()
 
 
-def test_paper_outputs(two_trials, tmp_path):
-    s = study_summary.summary_frame(two_trials, loo=False, per_trial=False)
-    files = study_summary.write_paper(two_trials, s, tmp_path)
-    names = {p.name for p in files}
-    assert {"fig_pitch_normal_gait.pdf", "fig_pitch_normal_gait.svg", "fig_rmse_by_experiment.pdf",
-            "table_rmse.csv", "table_rmse.tex", "table_sync.tex"} <= names
-    pdf = (tmp_path / "fig_rmse_by_experiment.pdf").read_bytes()
-    assert b"/FontFile2" in pdf  # TrueType fonts embedded
-    svg = (tmp_path / "fig_rmse_by_experiment.svg").read_text()
-    assert "<text" not in svg  # text as paths: the same everywhere
-    assert "\\begin{tabular}" in (tmp_path / "table_rmse.tex").read_text()
-    t = pd.read_csv(tmp_path / "table_rmse.csv", index_col=0)
-    want = s[(s.trial == two_trials[0].trial_id) & (s.method == "kf")]["rmse_deg"].mean()
-    assert np.isclose(t.loc["normal_gait", "kf"], want, rtol=1e-3)  # written with 4 significant digits
-
-
-def test_figures_are_deterministic(two_trials, tmp_path):
-    s = study_summary.summary_frame(two_trials, loo=False, per_trial=False)
-    a = study_summary.write_paper(two_trials, s, tmp_path / "a")
-    b = study_summary.write_paper(two_trials, s, tmp_path / "b")
-    for pa, pb in zip(a, b):
-        assert pa.read_bytes() == pb.read_bytes(), pa.name
+# the paper's figures and tables: tests/test_paper.py
 
 
 def test_study_run_goes_on_and_fails_at_the_end(tmp_path, capsys):

@@ -15,6 +15,7 @@ from pathlib import Path
 from gaitwatch_lib.reports.notebook import study_inputs
 from gaitwatch_lib.strict_json import dumps_strict
 from gaitwatch_lib.paths import REPO_ROOT, default_study_manifest, reports_dir, resolve
+from gaitwatch_lib.reports.paper import check_methods
 from gaitwatch_lib.reports.pipeline import build, open_executor
 from gaitwatch_lib.reports.runner import BuildInterrupted, ReportJob, kept_result, write_index
 from gaitwatch_lib.study_manifest import load_study
@@ -133,6 +134,7 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
     """
     manifest = resolve(manifest) if manifest else default_study_manifest()
     study = load_study(manifest)
+    check_methods(study.paper_methods, f"{manifest}: paper_methods")
     out = Path(out_dir).resolve() if out_dir else default_out_dir(manifest)
     all_jobs = study_jobs(manifest)
     jobs = all_jobs

@@ -133,19 +133,27 @@ def job_series(manifest: str, results_dir: str, trial_id: str, out_dir: str) -> 
     return str(p) if p is not None else None
 
 
-def job_summary(manifest: str, results_dir: str, out_dir: str, loo: dict, per_trial: dict, series: list) -> str:
+def job_summary(manifest: str, results_dir: str, out_dir: str, loo: dict, per_trial: dict, series: list,
+                paper_methods=None) -> str:
     """Join the summary's parts and write ``summary.csv``, ``paper/`` and ``summary.json``; the index HTML back."""
     from gaitwatch_lib.reports import summary as summ
 
+    from gaitwatch_lib.reports.paper import PAPER_METHODS, resolve_methods
+    from gaitwatch_lib.validation.strides import stride_rows
+
     s = _study(manifest)
-    base, vals = {}, []
-    for trial in s["study"].trials:  # one full validation at a time: its base rows, then what the paper needs
+    methods = tuple(paper_methods or s["study"].paper_methods or PAPER_METHODS)
+    keep = set(resolve_methods(methods))
+    base, vals, strides = {}, [], []
+    for trial in s["study"].trials:  # one full validation at a time: its rows, then what the paper needs
         tv = trial_validation(trial, s["profile"], results=results_dir)
         base[tv.trial_id] = summ.base_rows(tv)
-        vals.append(_for_paper(tv))
+        strides += stride_rows(tv, study=s["study"].name)
+        vals.append(_for_paper(tv, keep))
     loo = loo if len([v for v in vals if v.segments]) >= 2 else {}
     frame = summ.assemble_summary(vals, base, loo, per_trial)
-    return summ.finish_study_outputs(s["study"], out_dir, vals, frame, series=[Path(p) for p in series])
+    return summ.finish_study_outputs(s["study"], out_dir, vals, frame, series=[Path(p) for p in series],
+                                     strides=strides, paper_methods=methods)
 
 
 def job_report(job, out_dir: str, force: bool = False):
@@ -430,9 +438,8 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
     return outcome
 
 
-def _for_paper(tv):
-    """What the paper figures and the sync table need of a validation (the estimates of kf and inertial)."""
-    keep = ("kf", "inertial")
+def _for_paper(tv, keep):
+    """What the paper figures and tables need of a validation: the estimates of the methods ``keep``."""
     segs = {s: dataclasses.replace(sv, estimates_deg={m: e for m, e in sv.estimates_deg.items() if m in keep},
                                    gyro_y_dps=None, acc_xz_g=None, acc_saturated=None)
             for s, sv in tv.segments.items()}

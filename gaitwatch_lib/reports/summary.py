@@ -14,9 +14,13 @@ paper's numbers are the reports' numbers. Written under ``<out>/``:
   sample: the Qualisys pitch, every method's pitch, gap, saturation and
   standing flags (:mod:`gaitwatch_lib.reports.series`; ``series/README.txt``
   names the columns); a stale file of a trial that now fails is removed;
-- ``paper/``: ``fig_pitch_<experiment>``, ``fig_rmse_by_experiment``,
-  ``fig_bland_altman`` (PDF with embedded fonts and SVG, one style), and
-  ``table_rmse`` / ``table_sync`` as CSV and LaTeX.
+- ``strides.csv``: one row per segment x cycle (stride) x method: its
+  start and end on the GaitWatch clock, the events that defined it, the
+  range of motion by both systems and its error, RMSE and bias
+  (:mod:`gaitwatch_lib.validation.strides`);
+- ``paper/``: the agreement table, cycle-normalised curves, Bland-Altman
+  with repeated-measures limits, pitch traces, RMSE and synchronisation
+  tables (:mod:`gaitwatch_lib.reports.paper`).
 """
 
 from __future__ import annotations
@@ -34,14 +38,13 @@ from gaitwatch_lib.atomic import atomic_path, write_text_atomic
 from gaitwatch_lib.reports.notebook import study_inputs
 from gaitwatch_lib.reports.provenance import environment_fingerprint, sha256_file, source_fingerprint
 from gaitwatch_lib.reports.series import SERIES_DIR, remove_stale_series, write_study_series
-from gaitwatch_lib.figures import SEGMENT_TITLES, new_figure, save_figure
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 from gaitwatch_lib.tuning.legs import leave_one_out, optimise_each, tune
+from gaitwatch_lib.reports import paper
 from gaitwatch_lib.validation.metrics import agreement, static_offset_deg
+from gaitwatch_lib.validation.strides import stride_rows
 from gaitwatch_lib.validation.trial import SEGMENTS, TrialValidation, validate_trial_flagged
-from gaitwatch_lib.validation.figures import METHOD_COLORS, SEGMENT_ORDER, plot_all_segments
 
-EXPERIMENT_ORDER = ("fast_walking", "jumping", "leg_swing", "freezing", "normal_gait")
 LOO_METHODS = ("kf", "smoother")
 
 
@@ -59,7 +62,8 @@ def _rows_for(tv, method, est_by_seg, extra=None):
     for seg, sv in tv.segments.items():
         est = est_by_seg[seg]
         q = agreement(est, sv.reference_deg)
-        row = {"experiment": tv.experiment, "trial": tv.trial_id, "segment": seg, "method": method,
+        row = {"experiment": tv.experiment, "subject": tv.subject, "trial": tv.trial_id, "segment": seg,
+               "method": method,
                "rmse_deg": q.rmse_deg, "bias_deg": q.bias_deg, "sd_deg": q.sd_deg, "max_abs_deg": q.max_abs_deg,
                "corr": q.corr, "loa_low_deg": q.loa_low_deg, "loa_high_deg": q.loa_high_deg,
                "rom_estimate_deg": q.rom_estimate_deg, "rom_reference_deg": q.rom_reference_deg,
@@ -193,112 +197,33 @@ def sync_frame(validations):
     return pd.DataFrame(rows)
 
 
-def rmse_by_experiment(summary, value: str = "rmse_deg"):
-    """Experiments x methods: mean over trials and segments of ``value``."""
-    t = summary.pivot_table(index="experiment", columns="method", values=value, aggfunc="mean")
-    order = [e for e in EXPERIMENT_ORDER if e in t.index] + [e for e in t.index if e not in EXPERIMENT_ORDER]
-    return t.loc[order]
+STRIDE_COLUMNS = ("study", "subject", "experiment", "trial", "segment", "stride", "start_s", "end_s", "duration_s",
+                  "fc_s", "events", "method", "rom_gaitwatch_deg", "rom_qualisys_deg", "rom_error_deg", "rmse_deg",
+                  "bias_deg", "coverage", "scored")
 
 
-def _write_table(df, stem: Path, caption: str, overwrite: bool = True) -> list[Path]:
-    csv = stem.with_suffix(".csv")
-    write_text_atomic(csv, df.to_csv(float_format="%.4g"), overwrite=overwrite)
-    tex = stem.with_suffix(".tex")
-    body = df.to_latex(float_format="%.2f", na_rep="--", caption=caption, label=f"tab:{stem.name}",
-                       escape=True)
-    write_text_atomic(tex, body, overwrite=overwrite)
-    return [csv, tex]
+def stride_frame(rows):
+    """``strides.csv``'s frame from :func:`~gaitwatch_lib.validation.strides.stride_rows` of every trial."""
+    import pandas as pd
+
+    return pd.DataFrame(list(rows), columns=list(STRIDE_COLUMNS))
 
 
-def fig_rmse_by_experiment(summary, methods=("acc", "lab-kf", "kf", "kf-loo", "smoother", "inertial", "mekf", "vqf")):
-    """Grouped bars: mean RMSE against Qualisys per experiment and method."""
-    t = rmse_by_experiment(summary)
-    methods = [m for m in methods if m in t.columns]
-    fig, axes = new_figure(1, 1, 7.0, 2.8)
-    ax = axes[0, 0]
-    width = 0.8 / max(1, len(methods))
-    x = np.arange(len(t.index))
-    for i, m in enumerate(methods):
-        ax.bar(x + i * width, t[m].to_numpy(), width, label=m, color=METHOD_COLORS.get(m.split("-loo")[0]),
-               hatch="//" if m.endswith("-loo") else None, edgecolor="white", lw=0.3)
-    ax.set_xticks(x + 0.4 - width / 2, [e.replace("_", " ") for e in t.index])
-    ax.set_yscale("log")
-    ax.set_ylabel("pitch RMSE vs Qualisys (deg)")
-    ax.legend(ncol=4, fontsize=7)
-    return fig
-
-
-def fig_bland_altman(validations, method: str = "inertial", max_points: int = 3000):
-    """Bland-Altman of one method against Qualisys, one panel per experiment, segments pooled."""
-    exps = [e for e in EXPERIMENT_ORDER if any(v.experiment == e and v.segments for v in validations)]
-    fig, axes = new_figure(1, max(1, len(exps)), 7.0, 2.4, sharey=True)
-    for ax, exp in zip(axes[0], exps):
-        e_all, r_all = [], []
-        for v in validations:
-            if v.experiment == exp:
-                for sv in v.segments.values():
-                    e_all.append(sv.estimates_deg[method])
-                    r_all.append(sv.reference_deg)
-        e, r = np.concatenate(e_all), np.concatenate(r_all)
-        ok = np.isfinite(e) & np.isfinite(r)
-        step = max(1, ok.sum() // max_points)
-        ax.scatter((0.5 * (e + r))[ok][::step], (e - r)[ok][::step], s=0.5, alpha=0.3,
-                   color=METHOD_COLORS.get(method))
-        q = agreement(e, r)
-        for y, ls in ((q.bias_deg, "-"), (q.loa_low_deg, "--"), (q.loa_high_deg, "--")):
-            ax.axhline(y, color="k", lw=0.6, ls=ls)
-        ax.set_title(f"{exp.replace('_', ' ')}\nLoA [{q.loa_low_deg:.1f}, {q.loa_high_deg:.1f}]", fontsize=7)
-        ax.set_xlabel("mean (deg)")
-    axes[0, 0].set_ylabel(f"{method} - Qualisys (deg)")
-    return fig
-
-
-def _motion_window(tv, length_s: float = 10.0):
-    start = tv.quiet.stop / tv.fs_hz if tv.quiet.stop else 0.0
-    return (start, start + length_s)
-
-
-def write_paper(validations, summary, out_dir, overwrite: bool = True) -> list[Path]:
-    """Paper figures and tables under ``out_dir`` (see the module docstring)."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    for exp in EXPERIMENT_ORDER:
-        tv = next((v for v in validations if v.experiment == exp and v.segments), None)
-        if tv is not None:
-            fig = plot_all_segments(tv, ("kf", "inertial"), window_s=_motion_window(tv))
-            fig.axes[0].set_title(f"{exp.replace('_', ' ').capitalize()}: GaitWatch vs. Qualisys ({tv.trial_id})")
-            files += save_figure(fig, out / f"fig_pitch_{exp}", overwrite=overwrite)
-    if len(summary):
-        files += save_figure(fig_rmse_by_experiment(summary), out / "fig_rmse_by_experiment", overwrite=overwrite)
-        files += save_figure(fig_bland_altman(validations), out / "fig_bland_altman", overwrite=overwrite)
-        t = rmse_by_experiment(summary)
-        files += _write_table(t, out / "table_rmse", "Pitch RMSE (deg) against Qualisys, mean over trials and "
-                                                     "the four leg segments.", overwrite)
-        if "truth_rmse_deg" in summary:
-            tt = rmse_by_experiment(summary, "truth_rmse_deg")
-            files += _write_table(tt, out / "table_rmse_truth", "Pitch RMSE (deg) against the simulation's truth.",
-                                  overwrite)
-    files += _write_table(sync_frame(validations).set_index("trial"), out / "table_sync",
-                          "Synchronisation of GaitWatch and Qualisys per trial.", overwrite)
-    return files
-
-
-def summary_html(summary, sync) -> str:
-    """The index page's summary: mean RMSE per experiment and method, synchronisation per trial."""
+def summary_html(summary, sync, agreement_rows=()) -> str:
+    """The index page's summary: the agreement table, mean RMSE per experiment and method, synchronisation."""
     if not len(summary):
         return ""
-    t = rmse_by_experiment(summary).round(2)
-    parts = ["<h2>Summary: pitch RMSE against Qualisys (deg), mean over trials and segments</h2>",
+    t = paper.readable_rmse(paper.rmse_by_experiment(summary)).round(2)
+    parts = [paper.agreement_html(list(agreement_rows)),
+             "<h2>Pitch RMSE against Qualisys (deg), mean over trials and segments</h2>",
              t.to_html(na_rep="-"),
-             "<p>Methods ending in <code>-loo</code> were tuned on the other subjects (one-subject studies: the other trials); "
-             "<code>kf-per-trial</code> was optimised on the trial it is scored on (the lab's way, optimistic). "
-             "Full table: <a href='summary.csv'>summary.csv</a>; paper figures and tables: "
-             "<a href='paper/'>paper/</a>.</p>"]
+             f"<p>{html.escape(paper.PARAMETER_NOTE)} "
+             "Full table: <a href='summary.csv'>summary.csv</a>; per stride: <a href='strides.csv'>strides.csv</a>; "
+             "paper figures and tables: <a href='paper/'>paper/</a>.</p>"]
     if "truth_rmse_deg" in summary:
         parts += ["<h3>Against the simulation's truth (deg)</h3>",
-                  rmse_by_experiment(summary, "truth_rmse_deg").round(2).to_html(na_rep="-")]
-    parts += ["<h3>Synchronisation</h3>", sync.round(5).to_html(index=False, na_rep="-")]
+                  paper.readable_rmse(paper.rmse_by_experiment(summary, "truth_rmse_deg")).round(2).to_html(na_rep="-")]
+    parts += ["<h3>Synchronisation</h3>", paper.readable_sync(sync).round(5).to_html(index=False, na_rep="-")]
     return "\n".join(parts)
 
 
@@ -327,11 +252,15 @@ def stored_outputs_html(study, out_dir) -> str | None:
     return None
 
 
-def finish_study_outputs(study, out_dir, vals, summary, series=None) -> str:
-    """Write ``summary.csv``, ``series/`` (unless given: the files written), ``paper/``; return the index HTML.
+def finish_study_outputs(study, out_dir, vals, summary, series=None, strides=None, paper_methods=None) -> str:
+    """Write ``summary.csv``, ``strides.csv``, ``series/`` (unless given), ``paper/``; return the index HTML.
 
     ``vals`` are every trial's validations in the study's order, ``summary``
-    the frame of :func:`summary_frame` (or :func:`assemble_summary`).
+    the frame of :func:`summary_frame` (or :func:`assemble_summary`),
+    ``strides`` the rows of :func:`~gaitwatch_lib.validation.strides.stride_rows`
+    of every trial (computed from ``vals`` when not given), ``paper_methods``
+    the methods of the agreement table (:func:`gaitwatch_lib.reports.paper.resolve_methods`; default:
+    the study's ``paper_methods``, else :data:`~gaitwatch_lib.reports.paper.PAPER_METHODS`).
     """
     out = Path(out_dir)
     for tv in vals:  # what the reports flag, on the console too
@@ -339,21 +268,28 @@ def finish_study_outputs(study, out_dir, vals, summary, series=None) -> str:
             print(f"flagged: {tv.trial_id}: {p}", file=sys.stderr)
     with atomic_path(out / "summary.csv", overwrite=True) as tmp:
         summary.to_csv(tmp, index=False, float_format="%.6g")
+    if strides is None:
+        strides = [r for tv in vals for r in stride_rows(tv, study=study.name)]
+    sf = stride_frame(strides)
+    with atomic_path(out / "strides.csv", overwrite=True) as tmp:
+        sf.to_csv(tmp, index=False, float_format="%.6g")
     if series is None:
         series, stale = write_study_series(vals, out)
     else:
         stale = remove_stale_series(series, out)
     for p in stale:
         print(f"removed {p}: its trial has no series now (see the flagged lines)", file=sys.stderr)
-    write_paper(vals, summary, out / "paper")
-    html_text = summary_html(summary, sync_frame(vals))
+    sync = sync_frame(vals)
+    methods = tuple(paper_methods or getattr(study, "paper_methods", ()) or paper.PAPER_METHODS)
+    _, rows = paper.write_paper(vals, summary, sf, out / "paper", sync, methods=methods)
+    html_text = summary_html(summary, sync, rows)
     stored = {"cache_key": _outputs_key(study), "html": html_text, "series": [Path(p).name for p in series]}
     write_text_atomic(out / "summary.json", json.dumps(stored), overwrite=True)
     return html_text
 
 
 def write_study_outputs(study, out_dir, workers: int = 2, force: bool = False) -> str:
-    """Validate every trial, write ``summary.csv``, ``series/`` and ``paper/``; return HTML for the index.
+    """Validate every trial, write ``summary.csv``, ``strides.csv``, ``series/`` and ``paper/``; the index HTML.
 
     Skipped (the stored HTML returned) when the study's files and the library
     are unchanged since the outputs were written, unless ``force``. This is

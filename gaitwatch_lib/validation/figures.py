@@ -213,8 +213,24 @@ def _draw_zoom(ax_z, overview, t, ref, truth, estimates: dict, zoom, fs_hz: floa
     ax_z.set_title(f"zoom (shaded above): {zoom[0]:.1f}-{zoom[1]:.1f} s, every sample ({fs_hz:g} Hz)", fontsize=8)
 
 
+def _draw_events(ax, tv, seg: str, t0: float, t1: float) -> None:
+    """Tick marks of the leg's initial (IC, up) and final contacts (FC, down) at the bottom of ``ax``."""
+    ev = (getattr(tv, "events", None) or {}).get(seg.split("_", 1)[0]) or {}
+    tr = ax.get_xaxis_transform()
+    for src, y, color in (("imu", 0.03, "k"), ("markers", 0.11, COLORS["qualisys"])):
+        e = ev.get(src)
+        if e is None:
+            continue
+        for times, mk in ((e.ic_s, "^"), (e.fc_s, "v")):
+            x = np.asarray(times, float)
+            x = x[(x >= t0) & (x <= t1)]
+            if x.size:
+                ax.plot(x, np.full(x.size, y), mk, ms=2.6, color=color, transform=tr, clip_on=False, lw=0,
+                        label=f"{src} {'IC' if mk == '^' else 'FC'}" if seg.endswith("shank") else None)
+
+
 def plot_all_segments(tv, methods=("smoother",), show_truth: bool = False, window_s=None,
-                      zoom_s: float | None = None):
+                      zoom_s: float | None = None, events: bool = False):
     """The four segments of a trial, in the manual's order (left shank, left thigh, right shank, right thigh).
 
     Parameters
@@ -228,6 +244,11 @@ def plot_all_segments(tv, methods=("smoother",), show_truth: bool = False, windo
         If given, a narrow column on the right shows, for every segment, the
         same ``zoom_s`` seconds at full rate: where the first segment's
         reference moves most (:func:`zoom_window`), shaded on the left.
+    events : bool, default False
+        Mark each leg's gait events (``tv.events``) on its segments: initial
+        contacts as upward and final contacts as downward triangles at the
+        bottom, from the GaitWatch shank gyroscope (black) and the markers
+        (the Qualisys colour).
 
     Returns
     -------
@@ -259,9 +280,13 @@ def plot_all_segments(tv, methods=("smoother",), show_truth: bool = False, windo
             plot_trace(ax, ts, sv.estimates_deg[m][sel], lw=0.9, color=METHOD_COLORS.get(m), label=m)
         _limit_to_reference(ax, ref)
         ax.set_ylabel(f"{SEGMENT_TITLES.get(seg, seg)}\npitch (deg)")
+        if events and ts.size:
+            _draw_events(ax, tv, seg, float(ts[0]), float(ts[-1]))
         if zoom is not None:
             _draw_zoom(axes[row, 1], (ax,), ts, ref, truth, {m: sv.estimates_deg[m][sel] for m in methods}, zoom,
                        tv.fs_hz, lw_scale=0.9)
+            if events:
+                _draw_events(axes[row, 1], tv, seg, zoom[0], zoom[1])
             axes[row, 1].set_ylabel("")
             axes[row, 1].set_title("")
             if row < len(segs) - 1:
