@@ -134,6 +134,60 @@ def new_figure(nrows=1, ncols=1, width_in=7.0, height_in=None, **kw):
     return fig, axes
 
 
+def fixed_layout(fig, *, left_in: float = 0.55, right_in: float = 0.1, bottom_in: float = 0.4,
+                 top_in: float = 0.35, wspace_in: float = 0.5, hspace_in: float = 0.35):
+    """Lay a figure's grid of axes out with fixed margins and gaps, in inches; no layout engine.
+
+    Replaces the constrained layout of :func:`~gaitwatch_lib.figures.new_figure`
+    (which measures every tick label at every draw) by the figure's
+    subplot parameters, computed once from the figure's size and its grid.
+    Text beyond the figure's edge is not lost in a notebook: the inline PNG
+    is cropped to everything drawn (``bbox_inches="tight"``). The figures of
+    :mod:`gaitwatch_lib.calibration.plots`,
+    :mod:`gaitwatch_lib.orientation.figures` and
+    :mod:`gaitwatch_lib.reports.overview` use it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        With its axes on one grid (e.g. from ``new_figure(nrows, ncols)``).
+    left_in, right_in, bottom_in, top_in : float, default 0.55, 0.1, 0.4, 0.35
+        Margins between the figure's edges and the grid (in).
+    wspace_in, hspace_in : float, default 0.5, 0.35
+        Gaps between the grid's columns and between its rows (in).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig``, laid out.
+
+    Raises
+    ------
+    ValueError
+        The margins and gaps leave no room for the panels.
+
+    Examples
+    --------
+    >>> from gaitwatch_lib.figures import new_figure, fixed_layout
+    >>> fig, axs = new_figure(2, 2, 7.0, 4.0)
+    >>> pos = fixed_layout(fig, left_in=0.7, right_in=0.0).axes[0].get_position()
+    >>> print(fig.get_layout_engine(), round(pos.x0 * 7.0, 2))
+    None 0.7
+    """
+    w_in, h_in = fig.get_size_inches()
+    specs = [ax.get_subplotspec() for ax in fig.axes if ax.get_subplotspec() is not None]
+    nrows, ncols = specs[0].get_gridspec().get_geometry() if specs else (1, 1)
+    panel_w = (w_in - left_in - right_in - wspace_in * (ncols - 1)) / ncols
+    panel_h = (h_in - bottom_in - top_in - hspace_in * (nrows - 1)) / nrows
+    if panel_w <= 0 or panel_h <= 0:
+        raise ValueError(f"margins and gaps leave no room for {nrows} x {ncols} panels in a "
+                         f"{w_in:g} x {h_in:g} in figure")
+    fig.set_layout_engine(None)
+    fig.subplots_adjust(left=left_in / w_in, right=1 - right_in / w_in, bottom=bottom_in / h_in,
+                        top=1 - top_in / h_in, wspace=wspace_in / panel_w, hspace=hspace_in / panel_h)
+    return fig
+
+
 def save_figure(fig, path_stem, formats=("pdf", "svg"), overwrite: bool = False) -> list[Path]:
     """Save ``fig`` as ``<path_stem>.pdf`` and ``.svg`` (atomically)."""
     out = []

@@ -208,7 +208,7 @@ def test_channel_map_toml_is_the_profiles_map():
 def test_simulated_recovery_table_uses_the_studys_seed(study, monkeypatch):
     seen = {}
 
-    def fake(seed, noise_scale=1.0):
+    def fake(seed, noise_scale=1.0, **kw):
         seen.update(seed=seed, noise=noise_scale)
         return [RecoveryRow("trunk gyro z bias b", 3.0, 2.0, 1.0, 2.0, "counts"),
                 RecoveryRow("trunk gyro z scale k", 16.0, 15.0, 6.7, 0.5, "%")]
@@ -220,3 +220,13 @@ def test_simulated_recovery_table_uses_the_studys_seed(study, monkeypatch):
     assert list(tab["ok"]) == [True, False] and len(tab) == 2
     assert {"quantity", "recovered", "true", "error", "tolerance", "unit", "note"} <= set(tab.columns)
     assert bc.simulated_recovery_table(replace(study, simulation=None)) is None
+
+
+def test_simulated_recovery_table_reusing_the_studys_recordings_and_calibrations_is_the_full_evaluation(
+        study, study_cal):
+    # the report's shortcut (the chapter-2 recordings read, the chapter-3 calibrations reused where they
+    # ran on the same counts) against the benchmark's evaluation that simulates and calibrates everything
+    full = bc.recovery_table(bc.evaluate_simulated_calibration(int(study.simulation.seed),
+                                                               float(study.simulation.noise_scale)))
+    fast = bc.simulated_recovery_table(study, study_cal)
+    assert fast.equals(full)

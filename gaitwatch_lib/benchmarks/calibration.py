@@ -26,7 +26,7 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -38,8 +38,9 @@ from gaitwatch_lib.calibration.trunk import (BROAD_MIN_DURATION_S, BROAD_TOLERAN
     broad_accelerometer_calibration, calibrate_magnetometer_recording, calibrate_trunk_acc_recording)
 from gaitwatch_lib.calibration.two_position import calibrate_biaxial_unit
 from gaitwatch_lib.conventions import STANDARD_GRAVITY_MS2
-from gaitwatch_lib.device.profile import DeviceProfile, default_profile, load_profile
+from gaitwatch_lib.device.profile import DeviceProfile, default_profile, load_profile, profile_to_toml
 from gaitwatch_lib.errors import CalibrationError
+from gaitwatch_lib.io.recording import GaitWatchRecording, read_recording
 from gaitwatch_lib.paths import shared_dir
 from gaitwatch_lib.simulate import manoeuvres as sim
 from gaitwatch_lib.simulate.device import true_device_profile
@@ -118,6 +119,15 @@ def magnitude_error_pct(S_rec, b_rec, S_true, b_true, radius: float = 1.0) -> fl
     return float(100 * np.max(np.abs(np.linalg.norm(a, axis=1) - radius)) / radius)
 
 
+def _same_recording_calibration(name: str, rec, recordings, calibrations):
+    """``calibrations[name]`` if it was run on a recording equal to ``rec`` (counts and rate), else None."""
+    done = (calibrations or {}).get(name)
+    given = (recordings or {}).get(name)
+    if done is None or given is None or given.fs_hz != rec.fs_hz or not np.array_equal(given.counts, rec.counts):
+        return None
+    return done
+
+
 def _static_mean(bias_n3, intervals, axis: int | None = None):
     m = np.zeros(bias_n3.shape[0], dtype=bool)
     for a, b in intervals:
@@ -131,7 +141,9 @@ def _static_mean(bias_n3, intervals, axis: int | None = None):
 def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
                                    profile: DeviceProfile | None = None,
                                    names: Sequence[str] | None = None,
-                                   gyro_lab: bool = False) -> list[RecoveryRow]:
+                                   gyro_lab: bool = False, *,
+                                   recordings: Mapping[str, GaitWatchRecording] | None = None,
+                                   calibrations: Mapping[str, object] | None = None) -> list[RecoveryRow]:
     """Run every chapter-2 and chapter-3 calibration on the simulated manoeuvres; compare with the truth.
 
     Parameters
@@ -149,6 +161,23 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
         Calibrate the gyroscopes by the lab's procedure (bias = mode of the
         static period, one bias for every turn) instead of the default
         (clipped mean of every rest, each turn against its own rests).
+    recordings : mapping name -> GaitWatchRecording, optional
+        Recordings of these manoeuvres already made with ``seed`` and
+        ``noise_scale`` (a simulated study's ``manoeuvres/``). An ``axes_*``
+        manoeuvre found here is not simulated again (the axis map needs its
+        recording, not its truth); a calibration manoeuvre always is (its
+        truth: the sensor's per-sample bias and noise, which the study's
+        ``truth/`` keeps only at 2 Hz, or not at all).
+    calibrations : mapping name -> calibration, optional
+        Calibrations already run with ``profile`` on ``recordings[name]``
+        (a :class:`~gaitwatch_lib.calibration.gyro.GyroCalibration`,
+        :class:`~gaitwatch_lib.calibration.two_position.BiaxialCalibration`
+        or :class:`~gaitwatch_lib.calibration.trunk.EllipsoidCalibration`,
+        e.g. from :func:`~gaitwatch_lib.calibration.study.calibrate_study`):
+        used instead of calibrating the re-simulated recording when its
+        counts and rate equal ``recordings[name]``'s (the same input, so the
+        same result); otherwise, and with ``gyro_lab``, the recording is
+        calibrated here.
 
     Returns
     -------
@@ -175,6 +204,7 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     dev = true_device_profile(seed)
     rows: list[RecoveryRow] = []
     trials = []
+    recordings = recordings or {}
     if names is not None:
         unknown = sorted(set(names) - set(sim.MANOEUVRE_INFO))
         if unknown:
@@ -182,14 +212,19 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
     for name, (chapter, unit, sensor, axis) in sim.MANOEUVRE_INFO.items():
         if names is not None and name not in names:
             continue
-        rec, truth, added = sim.simulate_manoeuvre(name, seed, noise_scale=noise_scale, return_errors=True)
-        biases, errors = added.bias, added.error
         if chapter == "axes":
+            rec = recordings.get(name)
+            if rec is None:  # the device's true constants given: not drawn again for every manoeuvre
+                rec, _ = sim.simulate_manoeuvre(name, seed, noise_scale=noise_scale, device=dev)
             trials.append(IdentificationTrial(rec, unit, sensor, "zx" if axis == "xz" else axis, name))
             continue
+        rec, truth, added = sim.simulate_manoeuvre(name, seed, noise_scale=noise_scale, device=dev,
+                                                   return_errors=True)
+        biases, errors = added.bias, added.error
+        done = _same_recording_calibration(name, rec, recordings, calibrations) if not gyro_lab else None
         if sensor == "gyro":
-            c = calibrate_gyro_recording(rec, unit, axis, base,
-                                         **(dict(bias_method="mode", turn_bias="global") if gyro_lab else {}))
+            c = done or calibrate_gyro_recording(rec, unit, axis, base,
+                                                 **(dict(bias_method="mode", turn_bias="global") if gyro_lab else {}))
             t = dev.gyro[unit][axis]
             ai = "xyz".index(axis)
             # the day's bias: the constant plus the sensor's turn-on bias and random walk over the rests
@@ -203,7 +238,7 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
                                     f"constant {t.b:.1f}; the noise's mean over the rests {b_rec - b_on:+.2f}",
                                     error_vs_recording=float(c.bias - b_rec)))
         elif sensor == "acc" and unit != "trunk":
-            r = calibrate_biaxial_unit(rec, unit, base)
+            r = done or calibrate_biaxial_unit(rec, unit, base)
             for ax in "xz":
                 c, t = getattr(r, ax), dev.acc[unit][ax]
                 # a = k raw + b reads a + bias with the constant b: the day's offset is b - bias
@@ -216,11 +251,11 @@ def evaluate_simulated_calibration(seed: int, noise_scale: float = 1.0,
                                         f"at {r.positions.n_positions} positions"))
         elif sensor in ("acc", "mag"):
             if sensor == "acc":
-                c = calibrate_trunk_acc_recording(rec, base)
+                c = done or calibrate_trunk_acc_recording(rec, base)
                 true = dev.trunk_acc
                 radius = 1.0
             else:
-                c = calibrate_magnetometer_recording(rec, base)
+                c = done or calibrate_magnetometer_recording(rec, base)
                 true = dev.trunk_mag
                 radius = base.local_field_gauss
             used = c.positions.intervals if c.positions else []
@@ -435,18 +470,31 @@ def recovery_table(rows: Sequence[RecoveryRow]):
                           "note": r.note} for r in rows])
 
 
-def simulated_recovery_table(study):
+def simulated_recovery_table(study, calibration: StudyCalibration | None = None):
     """Every recovered constant of a simulated study against the simulation's truth, as a table.
 
     :func:`evaluate_simulated_calibration` with the study's seed and noise
     scale (its ``[simulation]`` table), as ``gaitwatch bench calibration``
-    runs it (it re-simulates the manoeuvres: about 6 s), through
-    :func:`recovery_table`.
+    runs it, through :func:`recovery_table`; the same rows, computed with
+    less: the chapter-2 manoeuvres are the study's own recordings (read, not
+    simulated again), and a chapter-3 manoeuvre's calibration is
+    ``calibration``'s when that ran on the same counts with the same base
+    profile. The chapter-3 manoeuvres are still simulated again: their
+    truth (each sample's sensor bias and noise, and the triaxial sensors'
+    cross-axis matrices) is what the rows compare with, and the study's
+    ``truth/`` folder holds the biases only at 2 Hz, rounded, and neither
+    the noise nor the cross-axis matrices (about 3 s for the default study,
+    instead of 6-9 s).
 
     Parameters
     ----------
     study : Study
         A loaded study manifest (:func:`~gaitwatch_lib.study_manifest.load_study`).
+    calibration : StudyCalibration, optional
+        :func:`~gaitwatch_lib.calibration.study.calibrate_study` of ``study``;
+        used where its base profile is the manual's (the evaluation's) and
+        its recording is the re-simulated one; default: every manoeuvre
+        calibrated here.
 
     Returns
     -------
@@ -462,8 +510,27 @@ def simulated_recovery_table(study):
     """
     if study.simulation is None:
         return None
+    base = default_profile()
+    known = {r.id: r for r in study.recordings
+             if sim.MANOEUVRE_INFO.get(r.manoeuvre, ())[:3] == (r.chapter, r.unit, r.sensor)}
+    recordings = {r.manoeuvre: read_recording(r.gaitwatch) for r in known.values() if r.chapter == "axes"}
+    calibrations = {}
+    if calibration is not None and profile_to_toml(calibration.base) == profile_to_toml(base):
+        for rid, rec in calibration.recordings.items():
+            r = known.get(rid)
+            if r is None:
+                continue
+            axis = sim.MANOEUVRE_INFO[r.manoeuvre][3]
+            done = (calibration.gyro.get((r.unit, axis)) if r.sensor == "gyro" and
+                    calibration.gyro_recordings.get((r.unit, axis)) == rid
+                    else calibration.biaxial.get(r.unit) if r.sensor == "acc" and r.unit != "trunk"
+                    else calibration.trunk_acc if r.sensor == "acc" else calibration.trunk_mag)
+            if done is not None:
+                recordings[r.manoeuvre] = rec
+                calibrations[r.manoeuvre] = done
     return recovery_table(evaluate_simulated_calibration(int(study.simulation.seed),
-                                                         float(study.simulation.noise_scale)))
+                                                         float(study.simulation.noise_scale),
+                                                         recordings=recordings, calibrations=calibrations))
 
 
 #: The BROAD trial of the benchmark, under ``data/real/broad`` of the shared folder: the unit turned

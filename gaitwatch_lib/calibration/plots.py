@@ -9,6 +9,9 @@ Time in seconds, raw signals in counts, calibrated ones in g or Gauss
 (frames and signs: :mod:`gaitwatch_lib.conventions`). Long signals are drawn
 decimated to the axes' pixel columns (min and max per column:
 :func:`gaitwatch_lib.figures.plot_trace`); point clouds every k-th sample.
+Every figure is laid out with fixed margins
+(:func:`gaitwatch_lib.figures.fixed_layout`), not by the constrained
+layout's solver at every draw (about a third of a figure's drawing time).
 
 ============================  ===========================================
 manual figure                 function
@@ -34,7 +37,7 @@ from gaitwatch_lib.calibration.gyro import GyroCalibration
 from gaitwatch_lib.calibration.quasi_static import QuasiStaticPositions
 from gaitwatch_lib.calibration.trunk import EllipsoidCalibration
 from gaitwatch_lib.device.profile import apply_ellipsoid, default_profile
-from gaitwatch_lib.figures import new_figure, plot_trace
+from gaitwatch_lib.figures import fixed_layout, new_figure, plot_trace
 from gaitwatch_lib.io.recording import MAG_CHANNEL, GaitWatchRecording, demultiplex_magnetometer
 
 _SHADE = dict(color="#2ca02c", alpha=0.15, lw=0)
@@ -87,7 +90,7 @@ def plot_quasi_static_positions(signal, fs_hz: float, positions: QuasiStaticPosi
     ax.set_title(title or f"Quasi-static positions ({positions.n_candidates} intervals, "
                           f"{positions.n_positions} distinct)")
     ax.legend(loc="upper right", ncol=4)
-    return fig
+    return fixed_layout(fig, left_in=0.75, bottom_in=0.5)
 
 
 def _sphere_wire(ax, radius, color="#999999"):
@@ -186,7 +189,7 @@ def plot_point_cloud(cal: EllipsoidCalibration, raw_samples=None, *, title: str 
     fig.suptitle(title or f"{'Trunk accelerometer' if cal.sensor == 'acc' else 'Magnetometer'}: "
                           f"{cal.points.shape[0]} {'positions' if cal.positions is not None else 'samples'}, "
                           f"sphere of radius {cal.radius:g} {unit}")
-    return fig
+    return fixed_layout(fig, left_in=0.2, right_in=0.3, bottom_in=0.25, top_in=0.55, wspace_in=0.6)
 
 
 def plot_calibrated_vs_raw(raw_counts, cal: EllipsoidCalibration, fs_hz: float, *, title: str = ""):
@@ -219,7 +222,7 @@ def plot_calibrated_vs_raw(raw_counts, cal: EllipsoidCalibration, fs_hz: float, 
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.suptitle(title or f"{'Trunk accelerometer' if cal.sensor == 'acc' else 'Magnetometer'}: raw vs calibrated")
-    return fig
+    return fixed_layout(fig, left_in=0.75, bottom_in=0.5, top_in=0.6, wspace_in=0.85, hspace_in=0.15)
 
 
 def plot_gyro_calibration(raw, cal: GyroCalibration, *, title: str = ""):
@@ -256,7 +259,7 @@ def plot_gyro_calibration(raw, cal: GyroCalibration, *, title: str = ""):
     ax.set_title(title or (f"Gyroscope{' channel ' + str(cal.channel) if cal.channel else ''}: "
                            f"k = {cal.scale:.4f} counts per deg/s (sense {cal.sense:+d}), b = {cal.bias:.0f}"))
     ax.legend(loc="best", ncol=3, framealpha=0.9)
-    return fig
+    return fixed_layout(fig, left_in=0.75, bottom_in=0.5)
 
 
 def plot_turn_scales(cal: GyroCalibration, *, reference_k: float | None = None, title: str = ""):
@@ -288,12 +291,13 @@ def plot_turn_scales(cal: GyroCalibration, *, reference_k: float | None = None, 
     ax.set_ylabel("k (counts per deg/s)")
     ax.set_title(title or f"Scale factor of each of the {k.size} positive {cal.turn_angle_deg:g}-degree turns")
     ax.legend(loc="best")
-    return fig
+    return fixed_layout(fig, left_in=0.75, bottom_in=0.5)
 
 
 def _grid(n: int, ncols: int, height_per_row_in: float, **kw):
     nrows = max(1, -(-n // ncols))
     fig, axs = new_figure(nrows, ncols, height_in=height_per_row_in * nrows + 0.5, **kw)
+    fixed_layout(fig, left_in=0.55, bottom_in=0.4, top_in=0.45, wspace_in=0.5, hspace_in=0.35)
     flat = list(axs.ravel())
     for ax in flat[n:]:
         ax.set_visible(False)
@@ -471,7 +475,7 @@ def plot_accelerometer_identification(rec: GaitWatchRecording, evidence, *, chan
     ax.set_ylabel("counts")
     ax.set_title(title or "Accelerometer identification: axis pointed down, then up", pad=12)
     ax.legend(loc="best", fontsize=7)
-    return fig
+    return fixed_layout(fig, left_in=0.75, bottom_in=0.5, top_in=0.5)
 
 
 def plot_gyro_identification(rec: GaitWatchRecording, evidence, *, n_others: int = 2, title: str = ""):
@@ -520,7 +524,7 @@ def plot_gyro_identification(rec: GaitWatchRecording, evidence, *, n_others: int
     ax.set_ylabel("counts about the resting level")
     ax.set_title(title or "Gyroscope identification: turned right, then left")
     ax.legend(loc="lower right", fontsize=6, ncol=2, framealpha=0.9)
-    return fig
+    return fixed_layout(fig, left_in=0.75, bottom_in=0.5)
 
 
 def plot_magnetometer_identification(rec: GaitWatchRecording, evidence=None, *, title: str = ""):
@@ -551,7 +555,7 @@ def plot_magnetometer_identification(rec: GaitWatchRecording, evidence=None, *, 
     ax.set_ylabel("counts (offset removed)")
     ax.set_title(title or "Magnetometer identification: the least varying series is the vertical axis")
     ax.legend(loc="best", fontsize=7)
-    return fig
+    return fixed_layout(fig, left_in=0.75, bottom_in=0.5)
 
 
 def plot_identification(trial, identification, reference=None):

@@ -5,6 +5,9 @@ Each function takes arrays on one time axis (seconds) and returns a Figure
 project's convention (:mod:`gaitwatch_lib.conventions`). Long traces are
 drawn decimated to the axes' pixel columns (min and max per column:
 :func:`gaitwatch_lib.figures.plot_trace`); the inputs are not modified.
+Every figure is laid out with fixed margins
+(:func:`gaitwatch_lib.figures.fixed_layout`), not by the constrained
+layout's solver at every draw.
 """
 
 from __future__ import annotations
@@ -14,6 +17,10 @@ import numpy as np
 from matplotlib.collections import PolyCollection
 
 from gaitwatch_lib.figures import COLORS, new_figure, plot_trace
+from gaitwatch_lib.figures import fixed_layout
+
+#: Margins (in) of the figures of stacked panels sharing their time axis.
+_STACKED = dict(left_in=0.75, bottom_in=0.5, top_in=0.35, hspace_in=0.12)
 
 
 def plot_against_reference(time_s, reference_deg, estimates: dict, title: str = "", reference_label="Qualisys",
@@ -40,7 +47,7 @@ def plot_against_reference(time_s, reference_deg, estimates: dict, title: str = 
     ax_e.set_xlabel("time (s)")
     if title:
         ax.set_title(title)
-    return fig
+    return fixed_layout(fig, **_STACKED)
 
 
 def plot_kf_internals(time_s, estimate, true_bias_dps=None, title: str = ""):
@@ -67,7 +74,7 @@ def plot_kf_internals(time_s, estimate, true_bias_dps=None, title: str = ""):
     axes[3, 0].set_xlabel("time (s)")
     if title:
         axes[0, 0].set_title(title)
-    return fig
+    return fixed_layout(fig, **_STACKED)
 
 
 def _shade_mask(ax, time_s, mask, **kw):
@@ -100,7 +107,7 @@ def plot_intensity(time_s, signal_g, intensity, fs_hz: float, title: str = ""):
     axes[1, 0].legend(loc="upper right", fontsize=7)
     if title:
         axes[0, 0].set_title(title)
-    return fig
+    return fixed_layout(fig, **_STACKED)
 
 
 def plot_angle_set(time_s, angles: dict, reference: dict | None = None, title: str = ""):
@@ -124,4 +131,4 @@ def plot_angle_set(time_s, angles: dict, reference: dict | None = None, title: s
     axes[-1, 0].set_xlabel("time (s)")
     if title:
         axes[0, 0].set_title(title)
-    return fig
+    return fixed_layout(fig, **_STACKED)

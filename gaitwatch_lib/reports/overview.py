@@ -5,13 +5,22 @@ manual's figures 2.4-2.9 and 3.1-3.10 show it (:func:`plot_manoeuvre`): the
 raw counts of the channels the manoeuvre exercises against time, and, for
 the random-orientation recordings of the trunk accelerometer and
 magnetometer, the 3-D point cloud; :func:`plot_manoeuvre_grid` shows a
-chapter's recordings at a glance, one small panel each.
+chapter's recordings at a glance, one small panel each, and
+:func:`plot_calibrated_units` a recording's calibrated units in one grid.
+
+Grids of many small panels are laid out with fixed margins
+(:func:`~gaitwatch_lib.figures.fixed_layout`) instead of the constrained layout of
+:func:`~gaitwatch_lib.figures.new_figure`: its solver measures every tick
+label of every panel, about a third of such a figure's drawing time, while
+the notebook's inline PNG is cropped to what is drawn anyway.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.lines import Line2D
 
+from gaitwatch_lib.figures import fixed_layout
 from gaitwatch_lib.figures import new_figure, plot_channels, plot_trace
 from gaitwatch_lib.io.recording import read_recording
 
@@ -89,6 +98,63 @@ def plot_manoeuvre(entry, profile, rec=None):
     return figs
 
 
+def plot_calibrated_units(signals, units, *, title: str = ""):
+    """Calibrated accelerometer (g) and gyroscope (deg/s) of several units, one row each, in one figure.
+
+    What :func:`~gaitwatch_lib.figures.plot_calibrated_unit` shows for one
+    unit (x, y and z against time; each trace drawn at the panel's
+    resolution), for every unit in one grid: one figure's fixed costs
+    instead of one per unit.
+
+    Parameters
+    ----------
+    signals : CalibratedSignals
+        From :func:`~gaitwatch_lib.device.profile.calibrate_recording`.
+    units : sequence of str
+        Unit names, one row each (e.g. ``"left_shank"``, ``"trunk"``).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Rows: the units; columns: acceleration (g), rate (deg/s); x, y and z
+        in the same colours in every panel (one legend); an axis that is
+        all NaN is left out, a sensor the unit lacks is said in its panel.
+
+    Raises
+    ------
+    ValueError
+        No units.
+    """
+    units = list(units)
+    if not units:
+        raise ValueError("units: no unit to draw")
+    fig, axes = new_figure(len(units), 2, 7.0, 1.45 * len(units) + 0.7, sharex=True)
+    fixed_layout(fig, left_in=0.6, bottom_in=0.45, top_in=0.55, wspace_in=0.6, hspace_in=0.3)
+    t = signals.time_s
+    for row, unit in enumerate(units):
+        for col, (sensor, ylabel) in enumerate((("acc_g", "g"), ("gyro_dps", "deg/s"))):
+            ax = axes[row, col]
+            data = getattr(signals, sensor).get(unit)
+            if data is None:
+                ax.text(0.5, 0.5, f"{unit} has no {sensor.split('_')[0]}", transform=ax.transAxes, ha="center")
+            else:
+                for k, name in enumerate("xyz"):
+                    if not np.all(np.isnan(data[:, k])):
+                        plot_trace(ax, t, data[:, k], color=f"C{k}", label=name)
+            ax.set_ylabel(f"{unit.replace('_', ' ')}\n({ylabel})", fontsize=7)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].set_title("acceleration (g)", fontsize=9)
+    axes[0, 1].set_title("rate (deg/s)", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.legend([Line2D([], [], color=f"C{k}") for k in range(3)], list("xyz"), loc="upper right", ncol=3,
+               fontsize=8, bbox_to_anchor=(1.0, 1.0))  # every panel colours x, y and z alike
+    if title:
+        fig.suptitle(title, fontsize=10, x=0.02, ha="left")
+    return fig
+
+
 def plot_manoeuvre_grid(recordings, profile, chapter: str, ncols: int = 4, title: str = ""):
     """Every manoeuvre recording of one chapter as a small panel of its raw channels, in one figure.
 
@@ -127,6 +193,7 @@ def plot_manoeuvre_grid(recordings, profile, chapter: str, ncols: int = 4, title
         return None
     nrows = -(-len(entries) // ncols)
     fig, axes = new_figure(nrows, ncols, 7.0, 1.15 * nrows + 0.5)
+    fixed_layout(fig, left_in=0.6, bottom_in=0.35, top_in=0.4, wspace_in=0.4, hspace_in=0.3)
     for ax in axes.flat[len(entries):]:
         ax.set_axis_off()
     for ax, entry in zip(axes.flat, entries):
