@@ -35,15 +35,24 @@ def test_a_two_worker_dask_cluster_gives_the_local_runs_outputs(built_reports, t
     local_out, local_results = built_reports
     manifest = default_study_manifest()
     out = tmp_path / "cluster"
+    # every trial is validated, tuned and summarised on the cluster; of the reports, the first trial of each
+    # experiment (the 30 trial reports are one notebook; the chapters' are tested locally)
+    jobs, seen = [], set()
+    for job in study_jobs():
+        exp = job.parameters.get("experiment")
+        if exp is not None and exp not in seen:
+            seen.add(exp)
+            jobs.append(job)
+    assert len(jobs) == 5
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         with pipeline.open_executor(scheduler=cluster.scheduler_address) as (executor, slots):
             assert slots == 2
-            outcome = pipeline.build(study_jobs(), out, executor, slots, force=True, study=load_study(manifest),
+            outcome = pipeline.build(jobs, out, executor, slots, force=True, study=load_study(manifest),
                                      manifest=manifest)
         assert not outcome.summary_error, outcome.summary_error
         failed = {r.job.name: r.error[-2000:] for r in outcome.results if r.status != "built"}
         assert not failed, failed
-        assert [r.job.name for r in outcome.results] == [r.job.name for r in local_results]
+        assert [r.job.name for r in outcome.results] == [j.name for j in jobs]
         assert _kernels_below(psutil.Process()), "the cluster's workers keep warm kernels"
     # the same summary, series and checked report outputs, byte for byte
     assert (out / "summary.csv").read_bytes() == (local_out / "summary.csv").read_bytes()
@@ -51,8 +60,10 @@ def test_a_two_worker_dask_cluster_gives_the_local_runs_outputs(built_reports, t
     assert series == sorted(p.name for p in (out / "series").glob("*.csv"))
     for name in series:
         assert (out / "series" / name).read_bytes() == (local_out / "series" / name).read_bytes(), name
-    diffs = reference_outputs.diff_outputs(reference_outputs.built_outputs(out),
-                                           reference_outputs.built_outputs(local_out))
+    ours = reference_outputs.built_outputs(out)
+    local = reference_outputs.built_outputs(local_out)
+    assert "summary.csv" in ours and len(ours) == len(jobs) + 1
+    diffs = reference_outputs.diff_outputs(ours, {k: v for k, v in local.items() if k in ours})
     assert not diffs, "".join(diffs)[:4000]
     # the cluster closed: its workers' kernels stop with them
     deadline = time.time() + 20

@@ -81,9 +81,31 @@ def test_every_report_builds(built_reports):
         assert meta["provenance"]["inputs"], r.job.name
 
 
+def nbval_sample(results) -> list:
+    """The built reports nbval re-executes: every chapter report and the first trial of each experiment.
+
+    The 30 trial reports of the default study are one notebook with different parameters; re-executing
+    each costs about 4 minutes of CI for the same check, while every report's checked numbers are still
+    compared with tests/reference/ (test_outputs_equal_the_reviewed_reference).
+    """
+    seen, keep = set(), []
+    for r in results:
+        if r.status != "built":
+            continue
+        kind = (r.job.notebook, r.job.parameters.get("experiment"))
+        if kind not in seen:
+            seen.add(kind)
+            keep.append(r)
+    return keep
+
+
 def test_executed_reports_pass_nbval(built_reports):
     out, results = built_reports
-    executed = [str(out / f"{r.job.name}.ipynb") for r in results if r.status == "built"]
+    sample = nbval_sample(results)
+    assert {r.job.notebook for r in sample} == {r.job.notebook for r in results}
+    assert len({r.job.parameters.get("experiment") for r in sample}) - 1 == len(
+        {r.job.parameters.get("experiment") for r in results if r.job.notebook == "experiment.ipynb"})
+    executed = [str(out / f"{r.job.name}.ipynb") for r in sample]
     assert executed
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "--nbval-lax", "-p", "no:cacheprovider",

@@ -78,7 +78,7 @@ def test_the_summary_from_its_parts_equals_the_one_process_frame(study):
     vals = [validate_trial_flagged(t, study.profile()) for t in study.trials]
     ref = summ.summary_frame(vals)
     folds = summ.loo_folds(vals)
-    assert [f for f, _, _ in folds] == [v.trial_id for v in vals if v.segments], "one subject: one trial per fold"
+    assert [f for f, _, _ in folds] == sorted({v.subject for v in vals}), "several subjects: one fold each"
     by_id = {v.trial_id: v for v in vals}
     loo = {m: {} for m in summ.LOO_METHODS}
     for m in summ.LOO_METHODS:

@@ -26,8 +26,9 @@ def sync_only(study):
 
 
 def test_synchronisation_recovers_the_simulated_clock(study, sync_only):
-    # issues 6 and 13: offset within one GaitWatch sample on every trial; drift within 20 ppm where
-    # it was estimated, which every trial with at least 20 s of motion is; fixed at 0 and flagged on the others
+    # issues 6 and 13: offset within one GaitWatch sample on every trial; drift within 20 ppm where it was
+    # estimated (at least 20 s of motion and a standard error of at most 10 ppm); fixed at 0 and flagged on
+    # the others
     for t in study.trials:
         tv = sync_only[t.id]
         assert tv.sync is not None, tv.problems
@@ -36,7 +37,8 @@ def test_synchronisation_recovers_the_simulated_clock(study, sync_only):
         if tv.sync.drift_constrained:
             assert abs(tv.sync.drift_ppm - tv.truth_sync["drift_ppm"]) < 20.0, t.id
         else:
-            assert tv.sync.motion_s < 20.0 and tv.sync.drift_ppm == 0.0, t.id
+            assert tv.sync.motion_s < 20.0 or tv.sync.drift_se_ppm > 10.0, t.id
+            assert tv.sync.drift_ppm == 0.0, t.id
             assert any(p.startswith("drift fixed at 0") for p in tv.problems), tv.problems
         assert set(tv.segments) == set(SEGMENTS)
         assert not [p for p in tv.problems if not p.startswith("drift fixed at 0")], tv.problems

@@ -6,8 +6,8 @@ Usage::
                                [--noise-scale X] [--realism {lab,classic}] [--overwrite]
 
 The default study (``data/default_study``) is ``gaitwatch simulate
-data/default_study`` with the default seed 20131210 and the default realism
-``lab`` (trials as hard as the lab's real ones: overground with turns, a
+data/default_study --subjects 3 --trials-per-experiment 2`` with the default
+seed 20131210 and the default realism ``lab`` (trials as hard as the lab's real ones: overground with turns, a
 random heading in the lab, short captures, two-marker thighs, clocks
 seconds apart; ``classic``: the treadmill trials, see
 :mod:`gaitwatch_lib.simulate.variants`). Bad arguments are

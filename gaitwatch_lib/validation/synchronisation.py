@@ -75,7 +75,7 @@ standing fits every offset equally, so only motion is evidence.
    at least ``min_motion_for_drift_s`` of motion in both recordings (spread
    over the trial: the lever arm :math:`\\sqrt{12}\\,\\mathrm{SD}(t)` of the
    moving samples is at least their total duration) and the standard error
-   is at most ``max_drift_se_ppm``; otherwise the drift is FIXED at 0
+   is at most ``max_drift_se_ppm`` (10 ppm); otherwise the drift is FIXED at 0
    (``drift_constrained=False``, ``drift_note`` says why). An estimated
    :math:`|\\delta|` above ``max_drift_ppm`` is refused: quartz clocks drift
    by tens of ppm, so such a value means a wrong match or a wrong frame rate.
@@ -371,7 +371,7 @@ def estimate_sync(gw_rate_dps: dict, fs_gw_hz: float, qs_pitch_deg: dict, fs_qs_
                   window_search_s: float = 0.05, header_offset_s: float | None = None,
                   header_tolerance_s: float = 5.0, min_overlap_s: float = 5.0,
                   min_motion_for_drift_s: float = 20.0, max_drift_ppm: float = 200.0,
-                  max_drift_se_ppm: float = 20.0, motion_window_s: float = 1.0,
+                  max_drift_se_ppm: float = 10.0, motion_window_s: float = 1.0,
                   max_motion_mismatch_s: float = 0.5, drift_window_s: float = 3.0) -> SyncResult:
     """Estimate the clock offset and drift from gyroscope rates and marker pitches.
 
@@ -435,9 +435,12 @@ def estimate_sync(gw_rate_dps: dict, fs_gw_hz: float, qs_pitch_deg: dict, fs_qs_
     max_drift_ppm : float, default 200.0
         Largest plausible |drift| (ppm; quartz clocks drift by tens of ppm).
         An estimated drift beyond it is refused.
-    max_drift_se_ppm : float, default 20.0
+    max_drift_se_ppm : float, default 10.0
         A drift whose standard error exceeds this (ppm) is not trusted: it is
-        fixed at 0 and flagged.
+        fixed at 0 and flagged. At 10 ppm an estimated drift's 95 % interval
+        is within about +-20 ppm; at 20 ppm (the default until the default
+        study had 30 trials) a trial with 22.7 s of motion and a standard
+        error of 16.6 ppm kept a drift 25.9 ppm from the truth.
     motion_window_s : float, default 1.0
         Window of the motion criterion (s); a window of evidence needs this
         much motion in both recordings.
