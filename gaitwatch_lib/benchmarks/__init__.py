@@ -11,6 +11,10 @@ filters) run in the same process so that their figures stand side by side.
 - ``realism``: the lab's fixed KF against a simulated study's truth (``realism.py``)
 - ``calibration``: recovered against true constants on simulated manoeuvres, the BROAD sphere
   (``calibration.py``: tables, not JSON)
+- ``lab``: lab-like trials of an untuned seed: marker pitch, synchronisation, methods (``lab.py``: tables)
+- ``events``: gait events of the shank IMUs and of the markers against the simulation's true contacts
+  (``events.py``: tables)
+- ``study``: a study run's time and memory per size, beside one worker (``study_scale.py``: tables)
 
 The data sets are read by :mod:`gaitwatch_lib.datasets`, the methods come from
 the registry (:mod:`gaitwatch_lib.orientation.methods`), every RMSE is
