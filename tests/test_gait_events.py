@@ -141,3 +141,23 @@ def test_marker_events_through_a_180_degree_turn():
         m = match_events(offset + (1 + drift * 1e-6) * ev.ic_s, ref, 0.1)
         assert m.n_extra <= 1 and m.errors_s.size >= 5
         assert np.median(np.abs(m.errors_s)) <= 0.025
+
+
+def test_the_events_benchmark_summary_separates_bout_edges_and_judges_the_targets():
+    from gaitwatch_lib.benchmarks import events as be
+
+    # a bout of 10 events: the first and last are 40 ms off (initiation, termination), the others 2 ms
+    errors = np.r_[0.040, np.full(8, 0.002), -0.040]
+    rows = [{"experiment": exp, "event": ev, "source": "imu-truth", "errors_s": errors,
+             "bout_edge": be.bout_edges(np.arange(10.0)), "missed": 0, "extra": 0, "dropped_in_turns": 0}
+            for exp in be.TARGET_EXPERIMENTS for ev in ("IC", "FC")]
+    summary = be.summarise(rows)
+    assert len(summary) == 4
+    for r in summary:
+        assert r["median_abs_ms"] == pytest.approx(2.0)
+        assert r["p95_abs_ms"] == pytest.approx(40.0)  # 95th percentile of 10 values: between the two largest
+        assert r["p95_steady_ms"] == pytest.approx(2.0)
+    assert "-> FAILS" in be.format_table(summary)  # the target is on every event, bout edges included
+    for r in rows:
+        r["errors_s"] = np.full(10, 0.002)
+    assert "-> holds" in be.format_table(be.summarise(rows))

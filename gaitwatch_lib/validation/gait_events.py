@@ -7,6 +7,7 @@ from a heel and toe (or ankle) marker and the pelvis, after Zeni et al. 2008, in
 walking direction (:func:`~gaitwatch_lib.validation.trial.capture_gait_events` finds the markers).
 :func:`alternating` keeps what both legs do in turn (walking), :func:`strides` makes a stride table,
 :func:`match_events` scores events against reference ones. Times in s on the input's clock.
+The rules, their constants and their accuracy: ``docs/gait-events.md``.
 """
 
 from __future__ import annotations
