@@ -19,6 +19,41 @@ MINI_WRIGHT = [512, 430, 520, 428, 500, 600, 364, 380, 658, 445, 432, 626, 260, 
 # the printed interval digits were not available to us; the intervals are checked against pingouin below.)
 SHROUT_FLEISS = [[9, 2, 5, 8], [6, 1, 3, 2], [8, 4, 6, 8], [7, 1, 2, 6], [10, 5, 6, 9], [6, 2, 4, 7]]
 
+# Bland & Altman (2007), J Biopharm Stat 17:571, table 1 (the data of Bland & Altman 1999, Stat Methods Med Res
+# 8:135, table 4): cardiac ejection fraction by radionuclide ventriculography (RV) and impedance cardiography (IC),
+# 12 subjects, 60 pairs (3-6 per subject). For "the true value varies" the paper prints: mean difference 0.6021667,
+# residual (within-subject) mean square 0.170714026, subjects' mean square 4.2090856, divisor 4.9818182, total
+# variance 0.98133606, SD 0.99062408, limits (1.96 SD) -1.3394565 to 2.5437899.
+CO_COUNTS = [5, 4, 6, 5, 6, 4, 4, 6, 3, 5, 6, 6]
+CO_RV = [7.83, 7.42, 7.89, 7.12, 7.88, 6.16, 7.26, 6.71, 6.54, 4.75, 5.24, 4.86, 4.78, 6.05, 5.42, 4.21, 3.61, 3.72,
+         3.87, 3.92, 3.13, 2.98, 2.85, 3.17, 3.09, 3.12, 5.92, 6.42, 5.92, 6.27, 7.13, 6.62, 6.58, 6.93, 4.54, 4.81,
+         5.11, 5.29, 5.39, 5.57, 4.48, 4.92, 3.97, 4.22, 4.65, 4.74, 4.44, 4.5, 6.78, 6.07, 6.52, 6.42, 6.41, 5.76,
+         5.06, 4.72, 4.9, 4.8, 4.9, 5.1]
+CO_IC = [6.57, 5.62, 6.9, 6.57, 6.35, 4.06, 4.29, 4.26, 4.09, 4.71, 5.5, 5.08, 5.02, 6.01, 5.67, 4.14, 4.2, 4.61,
+         4.68, 5.04, 3.03, 2.86, 2.77, 2.46, 2.32, 2.43, 5.9, 5.81, 5.7, 5.76, 5.09, 4.63, 4.61, 5.09, 4.72, 4.61,
+         4.36, 4.2, 4.36, 4.2, 3.17, 3.12, 2.96, 4.35, 4.62, 3.16, 3.53, 3.53, 7.2, 6.09, 7, 7.1, 7.4, 6.8, 4.5,
+         4.2, 3.8, 3.8, 4.2, 4.5]
+
+
+def test_repeated_measures_bland_altman_2007_cardiac_output_example():
+    subject = np.repeat(np.arange(12), CO_COUNTS)
+    m = np.asarray(CO_COUNTS)
+    lam = (m.sum() ** 2 - np.sum(m ** 2)) / (11 * m.sum())
+    assert (m.sum(), np.sum(m ** 2), round(lam, 7)) == (60, 312, 4.9818182)
+    z = 1.96  # the paper's multiplier: coverage 2 Phi(1.96) - 1
+    rm = repeated_measures_loa(CO_RV, CO_IC, subject, coverage=2 * scipy.stats.norm.cdf(z) - 1)
+    assert (rm.n, rm.n_subjects) == (60, 12)
+    ms_within = rm.sd_within ** 2
+    ms_subjects = lam * rm.sd_between ** 2 + ms_within
+    # equal to the printed digits, up to one unit in the last (the paper computes from rounded intermediates:
+    # its own SD from its printed mean squares is 0.99062406, against the 0.99062408 it prints)
+    assert round(rm.bias, 7) == 0.6021667
+    assert ms_within == pytest.approx(0.170714026, abs=5e-8)
+    assert ms_subjects == pytest.approx(4.2090856, abs=5e-7)
+    assert rm.sd ** 2 == pytest.approx(0.98133606, abs=1e-7)
+    assert rm.sd == pytest.approx(0.99062408, abs=5e-8)
+    assert (rm.loa_low, rm.loa_high) == pytest.approx((-1.3394565, 2.5437899), abs=1e-7)
+
 
 def test_bland_altman_1986_peak_flow_example():
     ba = bland_altman(WRIGHT, MINI_WRIGHT)
