@@ -163,6 +163,13 @@ def test_summary_has_a_subject_column_and_the_strides_file_its_columns(study_val
     assert (walk["fc_s"] > walk["start_s"]).all() and (walk["fc_s"] < walk["end_s"]).all()
     swing = sf[sf["experiment"] == "leg_swing"]
     assert len(swing) and swing["events"].str.startswith("between rate peaks").all()
+    # every walking bout begins and ends with a stride flagged as its edge (initiation, termination)
+    one = walk[walk["method"] == walk["method"].iloc[0]]
+    for _, g in one.groupby(["trial", "segment"]):
+        g = g.sort_values("start_s")
+        joined = np.isclose(g["start_s"].to_numpy()[1:], g["end_s"].to_numpy()[:-1])
+        assert g["bout_edge"].iloc[0] and g["bout_edge"].iloc[-1]
+        assert (g["bout_edge"].to_numpy()[1:-1] == ~(joined[:-1] & joined[1:])).all()
 
 
 def test_the_manifest_chooses_the_paper_methods_and_refuses_unknown_ones(tmp_path):

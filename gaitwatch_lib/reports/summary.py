@@ -198,7 +198,7 @@ def sync_frame(validations):
 
 
 STRIDE_COLUMNS = ("study", "subject", "experiment", "trial", "segment", "stride", "start_s", "end_s", "duration_s",
-                  "fc_s", "events", "method", "rom_gaitwatch_deg", "rom_qualisys_deg", "rom_error_deg", "rmse_deg",
+                  "fc_s", "events", "bout_edge", "method", "rom_gaitwatch_deg", "rom_qualisys_deg", "rom_error_deg", "rmse_deg",
                   "bias_deg", "coverage", "scored")
 
 

@@ -52,6 +52,10 @@ class SegmentCycles:
         Final contact of each stride (s, GaitWatch clock); NaN for non-gait cycles.
     events : str
         What defined the cycles, e.g. ``"IC to IC, imu (left shank gyro)"``.
+    bout_edge : ndarray of bool, shape (k,)
+        The cycle is the first or the last of a run of consecutive cycles (a
+        walking bout's initiation or termination, where the IMU's final
+        contact is least accurate: ``docs/gait-events.md``).
     """
 
     segment: str
@@ -59,6 +63,7 @@ class SegmentCycles:
     stop: np.ndarray
     fc: np.ndarray
     events: str
+    bout_edge: np.ndarray
 
     def __len__(self) -> int:
         return int(self.start.size)
@@ -66,6 +71,31 @@ class SegmentCycles:
 
 def _side(segment: str) -> str:
     return segment.split("_", 1)[0]
+
+
+def bout_edges(start, stop) -> np.ndarray:
+    """Whether each cycle is the first or the last of a run of consecutive cycles.
+
+    Parameters
+    ----------
+    start, stop : array_like of int, shape (k,)
+        Sample indices of the cycles in time order, ``stop`` exclusive; a
+        cycle follows the previous one when it starts where that one stops.
+
+    Returns
+    -------
+    ndarray of bool, shape (k,)
+
+    Examples
+    --------
+    >>> print(bout_edges([0, 10, 20, 50, 60], [10, 20, 30, 60, 70]).astype(int))
+    [1 0 1 1 1]
+    """
+    a, b = np.asarray(start, dtype=int), np.asarray(stop, dtype=int)
+    if a.size == 0:
+        return np.zeros(0, dtype=bool)
+    joined = a[1:] == b[:-1]
+    return ~np.r_[False, joined] | ~np.r_[joined, False]
 
 
 def segment_cycles(tv, segment: str) -> SegmentCycles:
@@ -98,17 +128,20 @@ def segment_cycles(tv, segment: str) -> SegmentCycles:
         side = _side(segment)
         ev = (getattr(tv, "events", None) or {}).get(side, {}).get("imu")
         if ev is None:
-            return SegmentCycles(segment, np.zeros(0, int), np.zeros(0, int), np.zeros(0), "IC to IC: no events")
+            return SegmentCycles(segment, np.zeros(0, int), np.zeros(0, int), np.zeros(0), "IC to IC: no events",
+                                 np.zeros(0, bool))
         rows = gait_events.strides(ev)
         a = np.array([int(round((r["ic_s"] - t0) * tv.fs_hz)) for r in rows], dtype=int)
         b = np.array([int(round((r["next_ic_s"] - t0) * tv.fs_hz)) for r in rows], dtype=int)
         fc = np.array([r["fc_s"] for r in rows], dtype=float)
         ok = (a >= 0) & (b <= n) & (b > a)
-        return SegmentCycles(segment, a[ok], b[ok], fc[ok], f"IC to IC, {ev.source} ({side} shank gyro)")
+        return SegmentCycles(segment, a[ok], b[ok], fc[ok], f"IC to IC, {ev.source} ({side} shank gyro)",
+                             bout_edges(a[ok], b[ok]))
     cyc = tv.segments[segment].cycles or []
     a = np.array([c[0] for c in cyc], dtype=int)
     b = np.array([c[1] for c in cyc], dtype=int)
-    return SegmentCycles(segment, a, b, np.full(a.size, np.nan), "between rate peaks (metrics.detect_cycles)")
+    return SegmentCycles(segment, a, b, np.full(a.size, np.nan), "between rate peaks (metrics.detect_cycles)",
+                         bout_edges(a, b))
 
 
 def _rom(x: np.ndarray) -> float:
@@ -133,7 +166,8 @@ def stride_rows(tv, methods=None, study: str = "", min_coverage: float = MIN_COV
     -------
     list of dict
         Columns ``study, subject, experiment, trial, segment, stride, start_s,
-        end_s, duration_s, fc_s, events, method, rom_gaitwatch_deg,
+        end_s, duration_s, fc_s, events, bout_edge`` (the first or last stride
+        of a bout: :func:`bout_edges`), ``method, rom_gaitwatch_deg,
         rom_qualisys_deg, rom_error_deg`` (GaitWatch - Qualisys), ``rmse_deg,
         bias_deg, coverage, scored``.
 
@@ -159,14 +193,14 @@ def stride_rows(tv, methods=None, study: str = "", min_coverage: float = MIN_COV
         cyc = segment_cycles(tv, seg)
         ms = list(sv.estimates_deg) if methods is None else [m for m in methods if m in sv.estimates_deg]
         ref = np.asarray(sv.reference_deg, float)
-        for k, (a, b, fc) in enumerate(zip(cyc.start, cyc.stop, cyc.fc)):
+        for k, (a, b, fc, edge) in enumerate(zip(cyc.start, cyc.stop, cyc.fc, cyc.bout_edge)):
             r = ref[a:b]
             cov = float(np.isfinite(r).mean()) if r.size else 0.0
             scored = cov >= min_coverage
             base = {"study": study, "subject": tv.subject, "experiment": tv.experiment, "trial": tv.trial_id,
                     "segment": seg, "stride": k, "start_s": float(tv.time_s[a]),
                     "end_s": float(tv.time_s[a]) + (b - a) / tv.fs_hz, "duration_s": (b - a) / tv.fs_hz,
-                    "fc_s": float(fc), "events": cyc.events}
+                    "fc_s": float(fc), "events": cyc.events, "bout_edge": bool(edge)}
             rom_q = _rom(r) if scored else float("nan")
             for m in ms:
                 e = np.asarray(sv.estimates_deg[m], float)[a:b]
