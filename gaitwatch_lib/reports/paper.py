@@ -411,13 +411,37 @@ def fig_rmse_by_experiment(summary, methods=("acc", "lab-kf", "kf", "kf-loo", "s
     return fig
 
 
-def fig_bland_altman(validations, rows, methods, max_points: int = 2000):
+def _density_image(ax, x, y, color, bins=(160, 100)):
+    """Every (x, y) sample as the shade of a 2-D histogram in ``color``: one small image, not a scatter.
+
+    A scatter of tens of thousands of samples is drawn as overlapping dots,
+    and rasterizing it in a PDF or SVG costs a figure-sized raster buffer
+    per panel (15 panels at 300 dpi: about 200 MB while saving). The
+    histogram shows every sample: a cell's opacity grows with the log of
+    its count, from 0.3 for one sample, so single samples stay visible
+    beside dense clusters.
+    """
+    from matplotlib.colors import to_rgb
+
+    x0, x1 = float(np.min(x)), float(np.max(x))
+    y0, y1 = float(np.min(y)), float(np.max(y))
+    x1, y1 = (x1 if x1 > x0 else x0 + 1.0), (y1 if y1 > y0 else y0 + 1.0)
+    h, _, _ = np.histogram2d(x, y, bins=bins, range=((x0, x1), (y0, y1)))
+    rgba = np.zeros(h.T.shape + (4,))
+    rgba[..., :3] = to_rgb(color)
+    # opacity: 0.3 for one sample up to 1 for the densest cell, on a log scale of the count
+    rgba[..., 3] = np.where(h.T > 0, 0.3 + 0.7 * np.log1p(h.T) / np.log1p(max(h.max(), 1.0)), 0.0)
+    ax.imshow(rgba, extent=(x0, x1, y0, y1), origin="lower", aspect="auto", interpolation="nearest")
+
+
+def fig_bland_altman(validations, rows, methods):
     """Bland-Altman per method (rows) and experiment (columns), segments pooled, repeated-measures limits.
 
-    The lines are the bias and limits of the pooled segments (repeated
-    measures: :func:`~gaitwatch_lib.validation.agreement.repeated_measures_loa`),
-    the shaded bands their 95 % confidence intervals; at most ``max_points``
-    points drawn per panel (every k-th sample), the statistics use all.
+    Every sample is drawn, as a density image (a cell's opacity grows with
+    the log of its count); the lines are the bias and limits of the
+    pooled segments (repeated measures:
+    :func:`~gaitwatch_lib.validation.agreement.repeated_measures_loa`), the
+    shaded bands their 95 % confidence intervals.
     """
     vals = [v for v in validations if v.segments]
     exps = [e for e in EXPERIMENT_ORDER if any(v.experiment == e for v in vals)]
@@ -444,9 +468,7 @@ def fig_bland_altman(validations, rows, methods, max_points: int = 2000):
             if ok.sum() < 3:
                 ax.set_axis_off()
                 continue
-            step = max(1, int(ok.sum()) // max_points)
-            ax.scatter((0.5 * (e + r))[ok][::step], (e - r)[ok][::step], s=0.4, alpha=0.3, lw=0,
-                       color=METHOD_COLORS.get(m, "0.3"), rasterized=True)
+            _density_image(ax, (0.5 * (e + r))[ok], (e - r)[ok], METHOD_COLORS.get(m, "0.3"))
             ba = (agr.repeated_measures_loa(e[ok], r[ok], ind[ok].astype(str)) if len(set(ind[ok])) >= 2
                   else agr.bland_altman(e[ok], r[ok]))
             for y, ci, ls in ((ba.bias, ba.bias_ci, "-"), (ba.loa_low, ba.loa_low_ci, "--"),
