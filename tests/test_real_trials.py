@@ -196,6 +196,15 @@ def test_study_run_on_a_real_shaped_study_builds_every_report(walk, tmp_path):
                                                                 "P01_own_labels.csv"}
     series = pd.read_csv(out / "series" / "P01_turn.csv")
     assert {"time_s", "left_thigh_qualisys_pitch_deg", "left_thigh_kf_pitch_deg"} <= set(series.columns)
+    # the paper's outputs without truth: strides of the walking trials (events from the shank IMUs), the
+    # agreement table and the Bland-Altman figure; the refused trial adds no strides either
+    strides = pd.read_csv(out / "strides.csv")
+    assert set(strides["trial"]) <= set(summary["trial"]) and "P01_turn" in set(strides["trial"])
+    walk = strides[strides["scored"]]
+    assert len(walk) and walk["events"].str.startswith("IC to IC, imu").all() and walk["bout_edge"].any()
+    agreement = pd.read_csv(out / "paper" / "table_agreement.csv")
+    assert set(agreement["Experiment"]) == {"normal gait"} and agreement["Bias (deg)"].notna().all()
+    assert (out / "paper" / "fig_bland_altman.pdf").stat().st_size > 0
 
 
 def _relabelled(mk: MarkerData, prefix: str = "Subject01:") -> MarkerData:
