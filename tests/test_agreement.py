@@ -109,6 +109,38 @@ def test_proportional_bias_finds_a_scale_error_and_not_an_offset():
     assert off.slope == pytest.approx(0.0, abs=1e-12) and off.intercept == pytest.approx(2.0)
 
 
+# Bland & Altman (1999), Stat Methods Med Res 8:135, section 3.2 "A regression approach for nonuniform
+# differences", table 3 (p. 146): fat content of human milk (g/100 ml), 45 samples, by enzymic hydrolysis of
+# triglycerides (Trig) and by the standard Gerber method (Lucas et al. 1987, J Dairy Res 54:487). The values are
+# those of the `milk` data set of the MethComp R package (B. Carstensen), which gives that table as its source.
+# The paper regresses D = Trig - Gerber on A = (Trig + Gerber) / 2, finds the absolute residuals unrelated to A
+# and draws limits parallel to the line (figure 8, p. 148) from the residual SD, which it prints as
+# s_d = 0.08033 (p. 148). That printed number is quoted from E. Huizinga's ba1999demo.m (MATLAB package
+# Bland-Altman-Analysis), which reproduces the paper section by section: the paper's own text and its printed
+# coefficients b0, b1 were not available to us, so only s_d is checked against print. Huizinga's SD of the
+# residuals on n - 1 degrees of freedom gives 0.07941 ("less than 1.2 %" off, as his script notes); the
+# printed 0.08033 is the residual SD on n - 2, the ``residual_sd`` here.
+MILK_TRIG = [0.96, 1.16, 0.97, 1.01, 1.25, 1.22, 1.46, 1.66, 1.75, 1.72, 1.67, 1.67, 1.93, 1.99, 2.01, 2.28, 2.15,
+             2.29, 2.45, 2.4, 2.79, 2.77, 2.64, 2.73, 2.67, 2.61, 3.01, 2.93, 3.18, 3.18, 3.19, 3.12, 3.33, 3.51,
+             3.66, 3.95, 4.2, 4.05, 4.3, 4.74, 4.71, 4.71, 4.74, 5.23, 6.21]
+MILK_GERBER = [0.85, 1, 1, 1, 1.2, 1.2, 1.38, 1.65, 1.68, 1.7, 1.7, 1.7, 1.88, 2, 2.05, 2.17, 2.2, 2.28, 2.43, 2.55,
+               2.6, 2.65, 2.67, 2.7, 2.7, 2.7, 3, 3.02, 3.03, 3.11, 3.15, 3.15, 3.4, 3.42, 3.62, 3.95, 4.27, 4.3,
+               4.35, 4.75, 4.79, 4.8, 4.8, 5.42, 6.2]
+
+
+def test_proportional_bias_bland_altman_1999_milk_fat_example():
+    pb = proportional_bias(MILK_TRIG, MILK_GERBER)
+    assert (pb.n, pb.n_dropped) == (45, 0)
+    assert round(pb.residual_sd, 5) == 0.08033  # printed s_d, to its 5 decimals
+    # the same fit by numpy (independent implementation), every field to 1e-9
+    a, b = np.asarray(MILK_TRIG), np.asarray(MILK_GERBER)
+    (slope, intercept), rss = np.polyfit((a + b) / 2, a - b, 1, full=True)[:2]
+    assert abs(pb.slope - slope) < 1e-9 and abs(pb.intercept - intercept) < 1e-9
+    assert abs(pb.residual_sd - np.sqrt(rss[0] / 43)) < 1e-9
+    # computed here, not printed: the slope is clearly non-zero (-0.028, p = 0.005), hence a sloped line
+    assert pb.slope_ci[1] < 0 and pb.p_value < 0.01
+
+
 def test_cmc_is_one_for_identical_waveforms_and_falls_with_differences():
     f = np.linspace(0, 2 * np.pi, 101)
     base = 30 * np.sin(f)
@@ -294,3 +326,70 @@ def test_cmc_equals_its_definition_through_per_frame_and_per_cycle_variances():
     y = 20 * np.sin(f)[None, None, :] + rng.normal(0, 2, (6, 3, 101)) + np.array([0, 1, -1])[None, :, None]
     ref = np.sqrt(1 - np.var(y, axis=1, ddof=1).mean() / np.var(y.reshape(6, -1), axis=1, ddof=1).mean())
     assert abs(cmc(y) - ref) < 1e-9
+
+
+# --------------------------------------------------------------------------------------------------------
+# CMC of sine waveforms in closed form. DERIVED here, not printed: Røislien et al. (2012, J Biomech 45:2014)
+# study offset, amplitude and phase differences between curves and the CMC's breakdown (a negative radicand)
+# by stochastic simulation; their text was not available to us, and Ferrari et al. (2010) print CMCs only of
+# their own (untabulated) gait data, so neither gives a number to check. Derivation: F frames over one whole
+# period, theta_f = 2 pi f / F (f = 0 .. F-1, no repeated end point), F >= 3, so that sum_f sin(theta_f + c)
+# = 0 and sum_f sin^2(theta_f + c) = F / 2 for any c. Numerator N and denominator D as in :func:`cmc`.
+# (a) Offsets: cycle g, system p: y = c_g + A_g sin(theta_f) + d_p. Across systems at a frame only d_p
+#     varies: N = s^2, the sample variance (ddof 1) of the d_p. Cycle g's mean is c_g + mean(d), so
+#     sum_p sum_f (y - mean)^2 = P A_g^2 F / 2 + F (P - 1) s^2, and D = F [P mean_g(A_g^2) / 2 + (P - 1) s^2]
+#     / (P F - 1); CMC^2 = 1 - (P F - 1) s^2 / {F [P mean(A^2) / 2 + (P - 1) s^2]}, negative (CMC undefined)
+#     once s^2 > P F mean(A^2) / [2 (F - 1)]: for two systems, an offset d beyond A sqrt(2 F / (F - 1))
+#     (about ROM / sqrt 2 for large F).
+# (b) Gain, y1 = A sin(theta_f), y2 = k y1: each deviates from the frame mean by (1 - k) y1 / 2, so
+#     N = (1 - k)^2 A^2 / 4, D = (1 + k^2) A^2 F / [2 (2 F - 1)]:
+#     CMC^2 = 1 - (2 F - 1)(1 - k)^2 / [2 F (1 + k^2)] (2k / (1 + k^2) for large F; the same for k and 1/k),
+#     negative below the root k* = sqrt((2F - 1)^2 - 1) - (2F - 1) of k^2 + 2 (2F - 1) k + 1 = 0 (just below 0).
+# (c) Phase, y2 = A sin(theta_f + phi): y1 - y2 = -2 A sin(phi / 2) cos(theta_f + phi / 2), so
+#     N = A^2 sin^2(phi / 2), D = A^2 F / (2 F - 1): CMC^2 = 1 - (2 F - 1) sin^2(phi / 2) / F (cos(phi) for
+#     large F), negative beyond phi* = 2 arcsin(sqrt(F / (2 F - 1))) (just above 90 degrees).
+# --------------------------------------------------------------------------------------------------------
+def _sine_frames(F):
+    return 2 * np.pi * np.arange(F) / F
+
+
+def test_cmc_of_offset_sines_equals_the_closed_form_and_breaks_down_past_it():
+    F, amp, base = 60, np.array([20.0, 25.0, 30.0]), np.array([5.0, -3.0, 40.0])  # G = 3 cycles
+    m2 = np.mean(amp ** 2)
+
+    def curves(d):  # (G, P, F)
+        d = np.asarray(d, float)
+        return base[:, None, None] + amp[:, None, None] * np.sin(_sine_frames(F)) + d[None, :, None]
+
+    for d in ([0.0, 4.0], [0.0, 15.0], [-6.0, 2.0, 11.0]):
+        P, s2 = len(d), np.var(d, ddof=1)
+        exact = np.sqrt(1 - (P * F - 1) * s2 / (F * (P * m2 / 2 + (P - 1) * s2)))
+        assert abs(cmc(curves(d)) - exact) < 1e-9
+    limit = np.sqrt(2 * F * m2 / (F - 1))  # two systems, offset d: s^2 = d^2 / 2
+    assert 0 < cmc(curves([0.0, limit * (1 - 1e-6)])) < 0.01
+    assert np.isnan(cmc(curves([0.0, limit * (1 + 1e-6)])))
+
+
+def test_cmc_of_scaled_sines_equals_the_closed_form_and_breaks_down_past_it():
+    F, amp = 40, 20.0
+    y1 = amp * np.sin(_sine_frames(F))
+    for k in (0.9, 0.5, 2.0, 0.0):
+        exact = np.sqrt(1 - (2 * F - 1) * (1 - k) ** 2 / (2 * F * (1 + k ** 2)))
+        assert abs(cmc(np.stack([y1, k * y1])[None]) - exact) < 1e-9
+    k_star = np.sqrt((2 * F - 1) ** 2 - 1) - (2 * F - 1)
+    assert -0.01 < k_star < 0
+    assert cmc(np.stack([y1, k_star * (1 - 1e-3) * y1])[None]) > 0
+    assert np.isnan(cmc(np.stack([y1, k_star * (1 + 1e-3) * y1])[None]))
+
+
+def test_cmc_of_phase_shifted_sines_equals_the_closed_form_and_breaks_down_past_it():
+    F, amp = 101, 30.0
+    theta = _sine_frames(F)
+    for phi in np.radians([5.0, 30.0, 60.0, 89.0]):
+        exact = np.sqrt(1 - (2 * F - 1) * np.sin(phi / 2) ** 2 / F)
+        assert abs(cmc(np.stack([amp * np.sin(theta), amp * np.sin(theta + phi)])[None]) - exact) < 1e-9
+    phi_star = 2 * np.arcsin(np.sqrt(F / (2 * F - 1)))
+    assert np.pi / 2 < phi_star < np.radians(91)
+    for factor, defined in ((1 - 1e-6, True), (1 + 1e-6, False)):
+        value = cmc(np.stack([amp * np.sin(theta), amp * np.sin(theta + factor * phi_star)])[None])
+        assert (not np.isnan(value)) == defined
