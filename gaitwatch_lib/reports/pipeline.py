@@ -13,9 +13,12 @@ processes, or a Dask cluster):
    lab's per-trial optimisation) and **series** (one per trial): the parts of
    ``summary.csv`` and ``series/`` (:func:`.summary.loo_rows`,
    :func:`.summary.per_trial_rows`), started once every trial is validated;
-3. **report** (one job per notebook): executed in the worker's warm kernel
-   (:mod:`.kernels`); a trial's report starts as soon as its trial is
-   validated and loads the stored result instead of computing it.
+3. **report** (one job per notebook): executed in a report worker's warm
+   kernel (:mod:`.kernels`); a trial's report loads its trial's stored result
+   instead of computing it. On local workers the reports start once no compute
+   job (1, 2 or the summary) is queued, so that each lane of
+   :class:`.executors.LocalExecutor` turns from compute to report worker once;
+   on a Dask cluster a trial's report starts as soon as its trial is validated.
 
 This process schedules the jobs (validations first, then tuning, then reports,
 never more at once than the workers can run, so that the order holds), joins
@@ -40,7 +43,10 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from gaitwatch_lib.paths import notebooks_dir
-from gaitwatch_lib.reports.trial_results import RESULTS_DIR, compute_results, trial_validation
+from gaitwatch_lib.reports.executors import COMPUTE, REPORT, lane_of
+
+# This module imports no numerics at its top: a report worker imports it to run :func:`job_report` and
+# needs only papermill (the compute jobs import the library when they run; see .executors).
 
 #: Notebooks that take a ``results`` parameter (the folder of stored validations).
 RESULTS_NOTEBOOKS = ("experiment.ipynb", "orientation.ipynb", "qualisys.ipynb")
@@ -78,6 +84,8 @@ def _slim(tv):
 
 def _validations(manifest: str, results_dir: str, trial_ids, slim: bool = True) -> list:
     """The stored validations of ``trial_ids`` (computed here if absent), kept for the next job."""
+    from gaitwatch_lib.reports.trial_results import trial_validation
+
     s = _study(manifest)
     out = []
     for tid in trial_ids:
@@ -97,6 +105,8 @@ def _validations(manifest: str, results_dir: str, trial_ids, slim: bool = True) 
 
 def job_validate(manifest: str, trial_id: str, results_dir: str, force: bool = False) -> dict:
     """Validate one trial and store it (skipped when stored with the same key); a small record back."""
+    from gaitwatch_lib.reports.trial_results import compute_results
+
     t0 = time.perf_counter()
     s = _study(manifest)
     tv, computed = compute_results(s["trials"][trial_id], s["profile"], results_dir, force=force)
@@ -126,6 +136,7 @@ def job_per_trial(manifest: str, results_dir: str, trial_id: str, max_evaluation
 def job_series(manifest: str, results_dir: str, trial_id: str, out_dir: str) -> str | None:
     """Write ``series/<trial id>.csv``; its path, or None for a trial without segments."""
     from gaitwatch_lib.reports.series import write_series
+    from gaitwatch_lib.reports.trial_results import trial_validation
 
     s = _study(manifest)
     tv = trial_validation(s["trials"][trial_id], s["profile"], results=results_dir)  # not kept: used once
@@ -139,6 +150,7 @@ def job_summary(manifest: str, results_dir: str, out_dir: str, loo: dict, per_tr
     from gaitwatch_lib.reports import summary as summ
 
     from gaitwatch_lib.reports.paper import PAPER_METHODS, resolve_methods
+    from gaitwatch_lib.reports.trial_results import trial_validation
     from gaitwatch_lib.validation.strides import stride_rows
 
     s = _study(manifest)
@@ -157,7 +169,7 @@ def job_summary(manifest: str, results_dir: str, out_dir: str, loo: dict, per_tr
 
 
 def job_report(job, out_dir: str, force: bool = False):
-    """Build one report in this worker's warm kernel."""
+    """Build one report in this worker's warm kernel (a report worker's, on local lanes)."""
     from gaitwatch_lib.reports.kernels import warm_kernel
     from gaitwatch_lib.reports.runner import run_job
 
@@ -165,6 +177,9 @@ def job_report(job, out_dir: str, force: bool = False):
         _VALIDATIONS.clear()
         _release_memory()
     return run_job(job, Path(out_dir), force, kernel=warm_kernel(notebooks_dir()))
+
+
+job_report.lane = REPORT  # run by a report worker (.executors)
 
 
 def _release_memory() -> None:
@@ -192,9 +207,21 @@ class _Job:
     done: object  # callable(result)
     failed: object  # callable(exception)
 
+    @property
+    def kind(self) -> str:
+        return lane_of(self.fn)
+
 
 class _Scheduler:
-    """Runs jobs on an executor, at most ``slots`` at once, lowest priority number first."""
+    """Runs jobs on an executor, at most ``slots`` at once, lowest priority number first.
+
+    On local lanes (:class:`.executors.LocalExecutor`) a report waits while
+    compute jobs are queued or running, so that each lane changes kind once:
+    compute jobs may still follow from those running (the tuning follows the
+    last validation, the summary the last tuning job) and would otherwise find
+    the lanes turned into report workers. :meth:`no_more_compute` (the summary
+    is the last compute job) lets the reports start beside the running ones.
+    """
 
     def __init__(self, executor, slots: int):
         self.executor, self.slots = executor, max(1, int(slots))
@@ -202,13 +229,26 @@ class _Scheduler:
         self.running: dict = {}
         self._seq = itertools.count()
         self.log: list = []  #: (kind, name, submitted, finished) in perf_counter seconds
+        self.hold_reports = bool(getattr(executor, "separate_kinds", False))
+        self._compute_final = False
 
     def add(self, job: _Job) -> None:
         heapq.heappush(self.queue, (job.priority, next(self._seq), job))
 
+    def no_more_compute(self) -> None:
+        """No compute job will be added after those queued: reports may start beside the running ones."""
+        self._compute_final = True
+
+    def _may_start(self, job: _Job) -> bool:
+        if not self.hold_reports or job.kind != REPORT:
+            return True
+        if any(j.kind == COMPUTE for *_, j in self.queue):
+            return False
+        return self._compute_final or not any(j.kind == COMPUTE for j, _ in self.running.values())
+
     def run(self) -> None:
         while self.queue or self.running:
-            while self.queue and len(self.running) < self.slots:
+            while self.queue and len(self.running) < self.slots and self._may_start(self.queue[0][2]):
                 _, _, job = heapq.heappop(self.queue)
                 self.running[self.executor.submit(job.fn, *job.args)] = (job, time.perf_counter())
             finished, _ = cf.wait(list(self.running), timeout=0.2, return_when=cf.FIRST_COMPLETED)
@@ -286,6 +326,8 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
     """
     from gaitwatch_lib.reports import summary as summ
     from gaitwatch_lib.reports.runner import BuildInterrupted, ReportResult, is_current
+
+    from gaitwatch_lib.reports.trial_results import RESULTS_DIR
 
     out = Path(out_dir).resolve()
     results_dir = str(out / RESULTS_DIR)
@@ -389,6 +431,7 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
         # on a worker, so that this process keeps the workers busy meanwhile
         sched.add(_Job(1, "summary of the study", job_summary, (manifest, results_dir, str(out), parts["loo"],
                                                    parts["per_trial"], series), done, failed))
+        sched.no_more_compute()
 
     def validated(tid):
         def done(record):
@@ -553,7 +596,8 @@ def _worker_tree(executor) -> list:
     import psutil  # an ipykernel dependency
 
     procs = []
-    for pid in list((getattr(executor, "_processes", None) or {}).keys()):
+    pids = executor.pids() if hasattr(executor, "pids") else list((getattr(executor, "_processes", None) or {}))
+    for pid in pids:
         try:
             p = psutil.Process(pid)
             procs += [p] + p.children(recursive=True)
