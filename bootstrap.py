@@ -45,6 +45,8 @@ import tomllib  # noqa: E402
 ROOT = Path(__file__).resolve().parent
 ENV_FILE = ROOT / "environment.toml"
 STAMP_NAME = ".gaitwatch-env.json"
+#: Bumped when what an environment holds besides its pins changes (1: the packages' bytecode compiled).
+BYTECODE = 1
 KERNEL_NAME = "gaitwatch"
 
 
@@ -273,7 +275,8 @@ def _install(py: Path, req: Path) -> str:
     uv = find_uv(install=True) if choice in ("auto", "uv") else None
     if uv is not None:
         try:
-            run([uv, "pip", "install", "--quiet", "--python", py, "--no-deps", "--require-hashes", "-r", req])
+            run([uv, "pip", "install", "--quiet", "--python", py, "--no-deps", "--require-hashes", "--compile-bytecode",
+                 "-r", req])
             return "uv"
         except (OSError, subprocess.CalledProcessError) as exc:
             if choice == "uv":
@@ -302,7 +305,8 @@ def ensure(profile: str = "run", quiet: bool = False) -> Path:
     if py.exists() and stamp.exists():
         try:
             before = json.loads(stamp.read_text())
-            if before.get("fingerprint") == fp:
+            if before.get("fingerprint") == fp and before.get("bytecode") == BYTECODE:
+                compile_project(py)
                 return py
         except (OSError, ValueError):
             before = {}
@@ -340,8 +344,32 @@ def ensure(profile: str = "run", quiet: bool = False) -> Path:
     print(f"bootstrap: {len(mine)} pins installed with {installer}", flush=True)
     if profile == "teach":
         write_teach_config(venv_dir)
-    stamp.write_text(json.dumps({"fingerprint": fp, "profile": profile, "pins": sorted(wanted)}))
+    if before.get("fingerprint") == fp:  # the same pins, installed before bytecode was compiled
+        run([py, "-m", "compileall", "-q", "-j", "0", site_packages(py)], stdout=subprocess.DEVNULL)
+    compile_project(py)
+    stamp.write_text(json.dumps({"fingerprint": fp, "profile": profile, "pins": sorted(wanted),
+                                 "bytecode": BYTECODE}))
     return py
+
+
+def site_packages(py: Path) -> str:
+    """The environment's site-packages folder."""
+    return subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], check=True,
+                          capture_output=True, text=True).stdout.strip()
+
+
+def compile_project(py: Path) -> None:
+    """Compile the library's bytecode (``__pycache__/`` beside its sources; only files changed since).
+
+    Where ``PYTHONDONTWRITEBYTECODE`` is set (as on the CI machines), Python
+    never writes bytecode itself, so every process would compile every module
+    it imports from source: each build worker, notebook kernel and CLI call
+    then takes about 4 s to import the library instead of 1.6 s. The
+    installed packages are compiled when installed (uv ``--compile-bytecode``;
+    pip compiles by default).
+    """
+    subprocess.run([str(py), "-m", "compileall", "-q", "-j", "0", str(ROOT / "gaitwatch_lib")], check=True,
+                   stdout=subprocess.DEVNULL)
 
 
 def write_teach_config(venv_dir: Path) -> Path:

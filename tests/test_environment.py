@@ -239,3 +239,25 @@ def test_the_stamp_records_the_pins_so_that_only_dropped_pins_are_removed():
         pytest.skip("the environment was set up before the stamp recorded its pins")
     pins = set(json.loads(stamp.read_text())["pins"])
     assert pins == {bootstrap._dist(p) for p in bootstrap.profile_packages(ENV["profiles"], "run")}
+
+
+def test_the_packages_and_the_library_are_compiled_to_bytecode():
+    """Where PYTHONDONTWRITEBYTECODE is set, nothing else writes bytecode: every worker, kernel and CLI call would
+    compile every module it imports from source (the library's imports: about 4 s instead of 1.6 s)."""
+    import importlib.util
+
+    import matplotlib
+    import numba
+    import numpy
+    import pandas
+    import scipy
+
+    stamp = REPO_ROOT / ".venv" / bootstrap.STAMP_NAME
+    if not stamp.exists():
+        pytest.skip("no set-up environment")
+    assert json.loads(stamp.read_text()).get("bytecode") == bootstrap.BYTECODE
+    for module in (numpy, scipy, pandas, matplotlib, numba):
+        assert Path(importlib.util.cache_from_source(module.__file__)).exists(), module.__name__
+    missing = [str(p.relative_to(REPO_ROOT)) for p in (REPO_ROOT / "gaitwatch_lib").rglob("*.py")
+               if not Path(importlib.util.cache_from_source(str(p))).exists()]
+    assert not missing, f"no bytecode (run `python3 bootstrap.py env`): {missing[:5]}"
