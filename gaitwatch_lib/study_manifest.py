@@ -631,3 +631,14 @@ def write_study(study: Study, path, overwrite: bool = False) -> Path:
         if t.experiment not in EXPERIMENTS:
             raise ValueError(f"trial {t.id!r}: experiment {t.experiment!r} not one of {EXPERIMENTS}")
     return write_text_atomic(path, study_to_toml(study, path.parent.resolve()), overwrite=overwrite)
+
+
+def study_inputs(study) -> list:
+    """Every file of a study (manifest, recordings, trials' GaitWatch and Qualisys files)."""
+    files = [study.path] if study.path else []
+    files += [r.gaitwatch for r in study.recordings]
+    for t in study.trials:
+        files += [t.gaitwatch, t.qualisys] + ([t.qualisys_tsv] if t.qualisys_tsv else [])
+    if study.device_profile != "default":
+        files.append(study.device_profile)
+    return files

@@ -98,3 +98,21 @@ def test_without_separate_kinds_a_report_starts_as_soon_as_a_worker_is_free():
     ex.shutdown()
     log = {name.split()[1]: (start, end) for _, name, start, end in sched.log}
     assert log["r"][1] < log["a"][1]
+
+
+def test_the_study_runs_main_process_schedules_without_the_numerics():
+    """It only schedules: scipy, numba, pandas and matplotlib would cost it about 100 MB for the whole run."""
+    import subprocess
+
+    code = ("import sys\n"
+            "from gaitwatch_lib.cli import study\n"
+            "from gaitwatch_lib.paths import default_study_manifest\n"
+            "from gaitwatch_lib.reports import jobs, pipeline, summary_plan\n"
+            "from gaitwatch_lib.study_manifest import load_study\n"
+            "st = load_study(default_study_manifest())\n"
+            "js = jobs.study_jobs(default_study_manifest())\n"
+            "summary_plan.stored_outputs_html(st, '.')\n"
+            "print(len(js), sorted(m for m in ('scipy', 'numba', 'pandas', 'matplotlib') if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    n, heavy = out.stdout.split(" ", 1)
+    assert int(n) > 30 and heavy.strip() == "[]", out.stdout

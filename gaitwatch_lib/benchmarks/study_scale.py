@@ -13,8 +13,11 @@ workers and their kernels: the sum of their proportional set sizes, each
 shared page counted once; read from ``/proc`` every 0.5 s, so on Linux
 only: elsewhere it is not reported). Simulating is not timed. The machine is
 shared and noisy: compare the columns of one run (the ratios), not runs of
-different days. An older revision's first run also compiles its numba
-functions into its fresh worktree (a few seconds).
+different days. Before the timed runs, each library (this checkout's and
+the older revision's, whose worktree gets its bytecode compiled first) runs
+the 5-trial study once untimed, so that every timed run finds its numba
+functions compiled and cached, as a lab's second run does (``warm=False``:
+no warm-up).
 
 Commands (:mod:`gaitwatch_lib.cli.bench.study`)::
 
@@ -148,7 +151,10 @@ def checkout(rev: str):
         path = Path(tmp) / "checkout"
         subprocess.run(["git", "worktree", "add", "--detach", "--quiet", str(path), commit], cwd=REPO_ROOT,
                        check=True, capture_output=True)
-        try:
+        try:  # its bytecode, as bootstrap.py compiles this checkout's (no process writes it where
+            # PYTHONDONTWRITEBYTECODE is set)
+            subprocess.run([sys.executable, "-m", "compileall", "-q", "-j", "0", str(path / "gaitwatch_lib")],
+                           check=True, capture_output=True)
             yield path, commit
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(path)], cwd=REPO_ROOT, capture_output=True)
@@ -166,7 +172,7 @@ def _study_of(n, base: Path, seed: int):
 
 
 def bench_study(trials=(5, 10, 20, 40), workers: int = 2, seed: int = 5, baseline_workers: int | None = 1,
-                work_dir=None, against: str | None = None) -> list[dict]:
+                work_dir=None, against: str | None = None, warm: bool = True) -> list[dict]:
     """Time a study run per size with ``workers``, and side by side ``baseline_workers`` and an older revision.
 
     Parameters
@@ -186,6 +192,9 @@ def bench_study(trials=(5, 10, 20, 40), workers: int = 2, seed: int = 5, baselin
         the same command, with ``workers``, run with that revision's library
         and notebooks (a temporary worktree), and its ``summary.csv``
         compared byte for byte with this checkout's.
+    warm : bool, default True
+        Run each library once, untimed, on the 5-trial study first (its numba
+        cache filled; see the module docstring).
 
     Returns
     -------
@@ -200,6 +209,10 @@ def bench_study(trials=(5, 10, 20, 40), workers: int = 2, seed: int = 5, baselin
         tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="gaitwatch-bench-study-"))
         base = Path(work_dir) if work_dir else Path(tmp)
         old = stack.enter_context(checkout(against)) if against else None
+        if warm:
+            small = _study_of(5, base, seed)
+            for path in [None] + ([old[0]] if old else []):
+                run_timed(small.path, base / "warm-up", workers, pythonpath=path)
         for n in trials:
             study = _study_of(n, base, seed)
             runs = [("workers", workers, None)] + ([("baseline", baseline_workers, None)] if baseline_workers else [])

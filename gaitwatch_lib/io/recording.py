@@ -22,8 +22,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import scipy.interpolate
-import scipy.io
+
+# scipy is imported where it is used: the study run's main process imports this module (through the study
+# manifest and the device profile) without reading a recording.
 
 from gaitwatch_lib.atomic import atomic_path
 from gaitwatch_lib.errors import FileFormatError
@@ -303,6 +304,8 @@ def demultiplex_magnetometer(raw, spike_counts=(2000.0, 1000.0, 1000.0)) -> np.n
         to the shortest axis and resampled by index; we keep each sample's
         time). NaN where an axis has fewer than 4 samples.
     """
+    import scipy.interpolate
+
     raw = np.asarray(raw)
     n = raw.size
     out = np.full((n, 3), np.nan)
@@ -424,6 +427,8 @@ def load_mat_variables(path) -> dict:
     Raises FileFormatError naming the file for content that is not a v5 MAT
     file, and for what is not a regular file (:func:`~gaitwatch_lib.io.files.regular_file`).
     """
+    import scipy.io
+
     path = regular_file(path)
     try:
         mat = scipy.io.loadmat(path, squeeze_me=False, struct_as_record=True, mat_dtype=False)
@@ -561,6 +566,8 @@ def write_gaitwatch_mat(recording: GaitWatchRecording, path, overwrite: bool = F
     Byte-identical output for identical input (the MATLAB header's creation
     date is fixed), so a seeded simulation gives identical files.
     """
+    import scipy.io
+
     path = Path(path)
     header = recording.header
     if not header.file_name:

@@ -12,14 +12,14 @@ import sys
 import time
 from pathlib import Path
 
-from gaitwatch_lib.reports.notebook import study_inputs
 from gaitwatch_lib.strict_json import dumps_strict
 from gaitwatch_lib.paths import REPO_ROOT, default_study_manifest, reports_dir, resolve
-from gaitwatch_lib.reports.paper import check_methods
 from gaitwatch_lib.reports.pipeline import build, open_executor
 from gaitwatch_lib.reports.runner import BuildInterrupted, ReportJob, kept_result, write_index
-from gaitwatch_lib.study_manifest import load_study
-from gaitwatch_lib.reports.summary import write_study_outputs
+from gaitwatch_lib.study_manifest import load_study, study_inputs
+
+# The study run's main process imports this module: the paper and summary modules (the numerics) only where
+# they are used, so that it schedules without holding them (see .summary_plan).
 
 
 def _param_path(p: Path) -> str:
@@ -74,6 +74,8 @@ def study_jobs(study_path=None) -> list[ReportJob]:
 def after_reports(results, out_dir, study_path=None, force: bool = False) -> str:
     """Study-wide outputs after the reports ran (``summary.csv``, ``paper/``); HTML for the index."""
     manifest = resolve(study_path) if study_path else default_study_manifest()
+    from gaitwatch_lib.reports.summary import write_study_outputs
+
     return write_study_outputs(load_study(manifest), out_dir, force=force)
 
 
@@ -134,7 +136,10 @@ def run_study(manifest=None, out_dir=None, workers: int = 2, force: bool = False
     """
     manifest = resolve(manifest) if manifest else default_study_manifest()
     study = load_study(manifest)
-    check_methods(study.paper_methods, f"{manifest}: paper_methods")
+    if study.paper_methods:  # checked here, before any job runs (the paper module imports the numerics)
+        from gaitwatch_lib.reports.paper import check_methods
+
+        check_methods(study.paper_methods, f"{manifest}: paper_methods")
     out = Path(out_dir).resolve() if out_dir else default_out_dir(manifest)
     all_jobs = study_jobs(manifest)
     jobs = all_jobs

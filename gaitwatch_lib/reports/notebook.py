@@ -11,7 +11,7 @@ import math
 
 from gaitwatch_lib.figures import use_style
 from gaitwatch_lib.paths import default_study_manifest, resolve
-from gaitwatch_lib.study_manifest import load_study
+from gaitwatch_lib.study_manifest import load_study, study_inputs  # noqa: F401  (notebooks call notebook.study_inputs)
 from gaitwatch_lib.device.profile import load_profile
 
 
@@ -61,17 +61,6 @@ def open_study(study: str = ""):
 def open_profile(study, profile: str = ""):
     """The device profile a report uses: ``profile`` if given, else the study's."""
     return load_profile(resolve(profile)) if profile else study.profile()
-
-
-def study_inputs(study) -> list:
-    """Every file of a study (manifest, recordings, trials' GaitWatch and Qualisys files)."""
-    files = [study.path] if study.path else []
-    files += [r.gaitwatch for r in study.recordings]
-    for t in study.trials:
-        files += [t.gaitwatch, t.qualisys] + ([t.qualisys_tsv] if t.qualisys_tsv else [])
-    if study.device_profile != "default":
-        files.append(study.device_profile)
-    return files
 
 
 def trial_validation(trial, profile, methods=None, results: str = "", **options):

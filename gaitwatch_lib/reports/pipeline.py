@@ -324,7 +324,7 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
     BuildInterrupted
         On Ctrl-C (its ``results``: the reports finished before).
     """
-    from gaitwatch_lib.reports import summary as summ
+    from gaitwatch_lib.reports import summary_plan as summ  # not .summary: this process holds no numerics
     from gaitwatch_lib.reports.runner import BuildInterrupted, ReportResult, is_current
 
     from gaitwatch_lib.reports.trial_results import RESULTS_DIR

@@ -26,7 +26,6 @@ paper's numbers are the reports' numbers. Written under ``<out>/``:
 from __future__ import annotations
 
 import concurrent.futures as cf
-import hashlib
 import html
 import json
 import sys
@@ -35,9 +34,9 @@ from pathlib import Path
 import numpy as np
 
 from gaitwatch_lib.atomic import atomic_path, write_text_atomic
-from gaitwatch_lib.reports.notebook import study_inputs
-from gaitwatch_lib.reports.provenance import environment_fingerprint, sha256_file, source_fingerprint
-from gaitwatch_lib.reports.series import SERIES_DIR, remove_stale_series, write_study_series
+from gaitwatch_lib.reports.series import remove_stale_series, write_study_series
+from gaitwatch_lib.reports.summary_plan import LOO_METHODS, loo_folds, outputs_key as _outputs_key
+from gaitwatch_lib.reports.summary_plan import stored_outputs_html  # noqa: F401  (part of this module's API)
 from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
 from gaitwatch_lib.tuning.legs import leave_one_out, optimise_each, tune
 from gaitwatch_lib.reports import paper
@@ -45,7 +44,6 @@ from gaitwatch_lib.validation.metrics import agreement, static_offset_deg
 from gaitwatch_lib.validation.strides import stride_rows
 from gaitwatch_lib.validation.trial import SEGMENTS, TrialValidation, validate_trial_flagged
 
-LOO_METHODS = ("kf", "smoother")
 
 
 def validate_study(study, methods=METHODS, workers: int = 1) -> list:
@@ -99,19 +97,6 @@ def base_rows(tv) -> list[dict]:
     for method in next(iter(tv.segments.values())).estimates_deg:
         rows += _rows_for(tv, method, {s: sv.estimates_deg[method] for s, sv in tv.segments.items()})
     return rows
-
-
-def loo_folds(validations) -> list[tuple]:
-    """The folds of :func:`~gaitwatch_lib.tuning.legs.leave_one_out`: ``(fold, train_ids, test_ids)``.
-
-    Subjects when the study has several, else single trials; the trials keep
-    the study's order in both lists (the tuning's mean sums them in that order).
-    """
-    vals = [v for v in validations if v.segments]
-    key = (lambda tv: tv.subject) if len({tv.subject for tv in vals}) > 1 else (lambda tv: tv.trial_id)
-    folds = list(dict.fromkeys(key(tv) for tv in vals))
-    return [(f, [tv.trial_id for tv in vals if key(tv) != f], [tv.trial_id for tv in vals if key(tv) == f])
-            for f in folds]
 
 
 def loo_rows(method: str, train, test, max_evaluations: int = 100) -> dict:
@@ -225,31 +210,6 @@ def summary_html(summary, sync, agreement_rows=()) -> str:
                   paper.readable_rmse(paper.rmse_by_experiment(summary, "truth_rmse_deg")).round(2).to_html(na_rep="-")]
     parts += ["<h3>Synchronisation</h3>", paper.readable_sync(sync).round(5).to_html(index=False, na_rep="-")]
     return "\n".join(parts)
-
-
-def _outputs_key(study) -> str:
-    h = hashlib.sha256(source_fingerprint().encode())
-    h.update(environment_fingerprint().encode())  # a changed pin recomputes the outputs
-    for p in study_inputs(study) + [t.truth for t in study.trials if t.truth is not None]:
-        h.update(str(p).encode())
-        h.update(sha256_file(p).encode())
-    return h.hexdigest()
-
-
-def stored_outputs_html(study, out_dir) -> str | None:
-    """The index HTML of outputs written earlier from the same files and library, or None (recompute)."""
-    out = Path(out_dir)
-    meta = out / "summary.json"
-    if not (meta.exists() and (out / "summary.csv").exists()):
-        return None
-    try:
-        stored = json.loads(meta.read_text())
-        if stored.get("cache_key") == _outputs_key(study) and all((out / SERIES_DIR / n).exists()
-                                                                   for n in stored["series"]):
-            return stored["html"]
-    except (OSError, ValueError, KeyError):
-        pass
-    return None
 
 
 def finish_study_outputs(study, out_dir, vals, summary, series=None, strides=None, paper_methods=None) -> str:

@@ -25,12 +25,18 @@ import pickle
 from pathlib import Path
 
 from gaitwatch_lib.atomic import atomic_path
-from gaitwatch_lib.orientation.leg_pitch import METHODS
 from gaitwatch_lib.reports.provenance import environment_fingerprint, sha256_file, source_fingerprint
 
 #: Folder of the stored results, inside a study's output folder.
 RESULTS_DIR = ".results"
 _FORMAT = 1
+
+
+def _every_method() -> tuple:
+    """Every leg method (imported here: the study run's main process imports this module for RESULTS_DIR)."""
+    from gaitwatch_lib.orientation.leg_pitch import METHODS
+
+    return tuple(METHODS)
 
 
 def trial_files(trial, profile=None) -> list[Path]:
@@ -51,14 +57,15 @@ def _default_options() -> dict:
             if p.kind is inspect.Parameter.KEYWORD_ONLY}
 
 
-def results_key(trial, profile, methods=METHODS, **options) -> str:
+def results_key(trial, profile, methods=None, **options) -> str:
     """The key of one trial's validation: everything that changes its numbers (see the module docstring).
 
     Parameters
     ----------
     trial : study_manifest.Trial
     profile : DeviceProfile
-    methods : sequence of str, default every leg method
+    methods : sequence of str, optional
+        Default (None): every leg method.
     **options
         Keyword options of :func:`~gaitwatch_lib.validation.trial.validate_trial` (``max_gap_s``, ...).
 
@@ -67,6 +74,7 @@ def results_key(trial, profile, methods=METHODS, **options) -> str:
     str
         Hex SHA-256.
     """
+    methods = _every_method() if methods is None else methods
     options = {**_default_options(), **options}  # max_gap_s=0.1 given or not: the same result, the same key
     h = hashlib.sha256(f"gaitwatch-trial-results-{_FORMAT}".encode())
     h.update(source_fingerprint().encode())
@@ -133,7 +141,7 @@ def load_results(path, key: str | None = None):
         return None
 
 
-def compute_results(trial, profile, results_dir, methods=METHODS, force: bool = False, **options):
+def compute_results(trial, profile, results_dir, methods=None, force: bool = False, **options):
     """Validate a trial and store the result, unless a stored one has the same key.
 
     Returns
@@ -144,6 +152,7 @@ def compute_results(trial, profile, results_dir, methods=METHODS, force: bool = 
     """
     from gaitwatch_lib.validation.trial import validate_trial_flagged
 
+    methods = _every_method() if methods is None else methods
     key = results_key(trial, profile, methods, **options)
     path = results_path(results_dir, trial.id)
     if not force and stored_key(path) == key:
@@ -162,15 +171,15 @@ def _only_methods(tv, methods):
     return dataclasses.replace(tv, segments=segs)
 
 
-def trial_validation(trial, profile, methods=METHODS, results: str = "", **options):
+def trial_validation(trial, profile, methods=None, results: str = "", **options):
     """A trial's validation: the stored result when ``results`` names a folder holding it, else computed.
 
     Parameters
     ----------
     trial : study_manifest.Trial
     profile : DeviceProfile
-    methods : sequence of str, default every leg method
-        The methods wanted; a stored result of every method serves any subset
+    methods : sequence of str, optional
+        The methods wanted (default None: every leg method); a stored result of every method serves any subset
         (each method is computed independently, so the numbers are the same).
     results : str or path, default ""
         Folder of stored results (``gaitwatch study run`` passes
@@ -185,9 +194,9 @@ def trial_validation(trial, profile, methods=METHODS, results: str = "", **optio
     """
     from gaitwatch_lib.validation.trial import validate_trial_flagged
 
-    methods = list(methods)
+    methods = list(_every_method() if methods is None else methods)
     if results:
-        for stored_methods in (methods, list(METHODS)):
+        for stored_methods in (methods, list(_every_method())):
             if not set(methods) <= set(stored_methods):
                 continue
             tv = load_results(results_path(results, trial.id), results_key(trial, profile, stored_methods, **options))

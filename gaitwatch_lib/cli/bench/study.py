@@ -39,12 +39,14 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=5, help="seed of the simulated studies (default 5)")
     parser.add_argument("--against", default=None, metavar="REV",
                         help="also run a git revision's library (e.g. the commit before a change), summary.csv compared")
+    parser.add_argument("--no-warm-up", dest="warm", action="store_false",
+                        help="skip the untimed run of each library on the 5-trial study (numba cache filled) first")
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers {args.workers}: must be at least 1")
     base = args.baseline_workers or None
     try:
-        rows = bench_study(args.trials, args.workers, args.seed, base, against=args.against)
+        rows = bench_study(args.trials, args.workers, args.seed, base, against=args.against, warm=args.warm)
     except ValueError as exc:
         parser.error(str(exc))
     print(format_table(rows), end="")
