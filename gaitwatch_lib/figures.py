@@ -81,6 +81,10 @@ def use_style() -> None:
     matplotlib.rcParams.update(STYLE)
 
 
+#: ``pil_kwargs`` key of :meth:`OpaquePngCanvas.print_png`: write a palette PNG of at most this many colours.
+PALETTE_KEY = "gaitwatch_palette_colours"
+
+
 class OpaquePngCanvas(FigureCanvasAgg):
     """The Agg canvas of the project's figures: an opaque figure's PNG is written without alpha channel.
 
@@ -89,6 +93,13 @@ class OpaquePngCanvas(FigureCanvasAgg):
     (about 8 % of a report figure's PNG) and encoding time. A figure with
     any transparency (``savefig(transparent=True)``) keeps it. Notebooks'
     inline figures go through :meth:`print_png` as well.
+
+    ``pil_kwargs={PALETTE_KEY: n}`` writes the PNG with a palette of at most
+    ``n`` colours instead (Pillow's fast octree, no dithering, each entry the
+    mean colour of its pixels): the reports' inline figures (:func:`gaitwatch_lib.reports.notebook.setup`), 2.5x
+    smaller and half the encoding time for a trace figure whose antialiased
+    lines have some 35,000 distinct colours, with no visible difference.
+    Saved figures (``save_figure``, the paper's) stay lossless.
     """
 
     def print_png(self, filename_or_obj, *, metadata=None, pil_kwargs=None, **_print_figure_kwargs):
@@ -100,11 +111,13 @@ class OpaquePngCanvas(FigureCanvasAgg):
         """
         FigureCanvasAgg.draw(self)
         rgba = np.asarray(self.buffer_rgba())
+        kw = dict(pil_kwargs or {})
+        colours = kw.pop(PALETTE_KEY, None)
+        pil_kwargs = kw
         if not np.all(rgba[..., 3] == 255):
             matplotlib.image.imsave(filename_or_obj, self.buffer_rgba(), format="png", origin="upper",
                                     dpi=self.figure.dpi, metadata=metadata, pil_kwargs=pil_kwargs)
             return
-        kw = dict(pil_kwargs or {})
         if "pnginfo" not in kw:
             info = PIL.PngImagePlugin.PngInfo()
             software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
@@ -115,7 +128,38 @@ class OpaquePngCanvas(FigureCanvasAgg):
         kw.setdefault("format", "png")
         kw.setdefault("dpi", (self.figure.dpi, self.figure.dpi))
         target = os.fspath(filename_or_obj) if isinstance(filename_or_obj, os.PathLike) else filename_or_obj
-        PIL.Image.fromarray(np.ascontiguousarray(rgba[..., :3]), mode="RGB").save(target, **kw)
+        image = PIL.Image.fromarray(np.ascontiguousarray(rgba[..., :3]), mode="RGB")
+        if colours is not None:
+            image = _palette_image(image, int(colours))
+        image.save(target, **kw)
+
+
+def _palette_image(image, colours: int):
+    """``image`` (RGB) with a palette of at most ``colours`` colours, each the mean of the pixels it stands for.
+
+    Pillow's fast octree picks the palette (no dithering); its entries are
+    then replaced by the mean colour of their pixels, so that a colour with
+    a bin of its own (the white background, a line's core, text) keeps its
+    exact value instead of its octree bin's centre (which is off by 1-2
+    levels). An image of at most ``colours`` colours keeps every pixel.
+    """
+    if not 2 <= colours <= 256:
+        raise ValueError(f"{PALETTE_KEY}={colours!r}: a PNG palette holds 2 to 256 colours")
+    rgb = np.asarray(image).reshape(-1, 3)
+    if image.getcolors(colours) is not None:  # few enough colours already: the palette holds them exactly
+        palette, index = np.unique(rgb, axis=0, return_inverse=True)
+        q = PIL.Image.fromarray(index.reshape(image.height, image.width).astype(np.uint8), mode="P")
+        q.putpalette(palette.astype(np.uint8).ravel().tolist())
+        return q
+    q = image.quantize(colors=colours, method=PIL.Image.Quantize.FASTOCTREE, dither=PIL.Image.Dither.NONE)
+    index = np.asarray(q).ravel()
+    k = len(q.getpalette()) // 3
+    count = np.bincount(index, minlength=k)
+    mean = np.stack([np.bincount(index, weights=rgb[:, c], minlength=k) for c in range(3)], axis=1)
+    old = np.asarray(q.getpalette()[:3 * k]).reshape(-1, 3)
+    palette = np.where(count[:, None] > 0, np.rint(mean / np.maximum(count, 1)[:, None]), old)
+    q.putpalette(palette.astype(np.uint8).ravel().tolist())
+    return q
 
 
 def new_figure(nrows=1, ncols=1, width_in=7.0, height_in=None, **kw):

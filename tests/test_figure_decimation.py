@@ -151,6 +151,27 @@ def test_report_png_is_opaque_rgb_with_the_pixels_of_matplotlibs_agg_png():
     assert _png(plot_channels(t, {"a": v}), transparent=True).mode == "RGBA"
 
 
+def test_the_reports_palette_png_is_smaller_and_close_to_the_lossless_pixels():
+    from gaitwatch_lib.figures import PALETTE_KEY, _palette_image
+
+    t, v = _trace(n=2000)
+    fig = plot_channels(t, {"a": v, "b": -0.5 * v, "c": 0.3 * v + 5})
+    lossless, buf = io.BytesIO(), io.BytesIO()
+    fig.savefig(lossless, format="png")
+    fig.savefig(buf, format="png", pil_kwargs={PALETTE_KEY: 256})
+    palette = Image.open(buf)
+    assert palette.mode == "P" and len(palette.getcolors()) <= 256
+    assert buf.tell() < 0.7 * lossless.tell()
+    diff = np.abs(np.asarray(palette.convert("RGB"), float) - np.asarray(Image.open(lossless), float))
+    assert np.percentile(diff, 99) <= 16  # antialiasing shades merged; lines, text and background exact
+    assert np.mean(diff.max(axis=2) == 0) > 0.95
+    # an image of at most 256 colours keeps every pixel (palette entries are their pixels' means)
+    rng = np.random.default_rng(3)
+    colours = rng.integers(0, 256, (200, 3), dtype=np.uint8)
+    few = colours[rng.integers(0, 200, (60, 80))]
+    assert np.array_equal(np.asarray(_palette_image(Image.fromarray(few, "RGB"), 256).convert("RGB")), few)
+
+
 # ---------------------------------------------------------------------------- plot_segment
 
 

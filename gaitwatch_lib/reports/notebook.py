@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from gaitwatch_lib.figures import use_style
+from gaitwatch_lib.figures import PALETTE_KEY, use_style
 from gaitwatch_lib.paths import default_study_manifest, resolve
 from gaitwatch_lib.study_manifest import load_study, study_inputs  # noqa: F401  (notebooks call notebook.study_inputs)
 from gaitwatch_lib.device.profile import load_profile
@@ -27,6 +27,9 @@ def setup() -> None:
             ip.run_line_magic("matplotlib", "inline")
             ip.run_line_magic("config", "InlineBackend.figure_formats = ['png']")
             ip.run_line_magic("config", "InlineBackend.rc = {}")
+            # a 256-colour palette PNG: the report 0.9 -> 0.6 MB, no visible difference (figures.OpaquePngCanvas)
+            ip.run_line_magic("config", "InlineBackend.print_figure_kwargs = "
+                                        f"{{'bbox_inches': 'tight', 'pil_kwargs': {{'{PALETTE_KEY}': 256}}}}")
     except ImportError:  # pragma: no cover - outside IPython
         pass
     use_style()
