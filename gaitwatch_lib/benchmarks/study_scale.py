@@ -210,9 +210,9 @@ def bench_study(trials=(5, 10, 20, 40), workers: int = 2, seed: int = 5, baselin
         base = Path(work_dir) if work_dir else Path(tmp)
         old = stack.enter_context(checkout(against)) if against else None
         if warm:
-            small = _study_of(5, base, seed)
+            small = _study_of(5, base / "warm-up", seed)  # its own folder: a timed size 5 simulates its own
             for path in [None] + ([old[0]] if old else []):
-                run_timed(small.path, base / "warm-up", workers, pythonpath=path)
+                run_timed(small.path, base / "warm-up" / "out", workers, pythonpath=path)
         for n in trials:
             study = _study_of(n, base, seed)
             runs = [("workers", workers, None)] + ([("baseline", baseline_workers, None)] if baseline_workers else [])
