@@ -95,10 +95,10 @@ class OpaquePngCanvas(FigureCanvasAgg):
     inline figures go through :meth:`print_png` as well.
 
     ``pil_kwargs={PALETTE_KEY: n}`` writes the PNG with a palette of at most
-    ``n`` colours instead (Pillow's fast octree, no dithering, each entry the
-    mean colour of its pixels): the reports' inline figures (:func:`gaitwatch_lib.reports.notebook.setup`), 2.5x
-    smaller and half the encoding time for a trace figure whose antialiased
-    lines have some 35,000 distinct colours, with no visible difference.
+    ``n`` colours instead (:func:`_palette_image`): the reports' inline
+    figures (:func:`gaitwatch_lib.reports.notebook.setup`), 2.5x smaller and
+    half the encoding time for a trace figure whose antialiased lines have
+    some 35,000 distinct colours, with no visible difference.
     Saved figures (``save_figure``, the paper's) stay lossless.
     """
 
@@ -112,11 +112,10 @@ class OpaquePngCanvas(FigureCanvasAgg):
         FigureCanvasAgg.draw(self)
         rgba = np.asarray(self.buffer_rgba())
         kw = dict(pil_kwargs or {})
-        colours = kw.pop(PALETTE_KEY, None)
-        pil_kwargs = kw
+        colours = kw.pop(PALETTE_KEY, None)  # ours, not Pillow's
         if not np.all(rgba[..., 3] == 255):
             matplotlib.image.imsave(filename_or_obj, self.buffer_rgba(), format="png", origin="upper",
-                                    dpi=self.figure.dpi, metadata=metadata, pil_kwargs=pil_kwargs)
+                                    dpi=self.figure.dpi, metadata=metadata, pil_kwargs=kw)
             return
         if "pnginfo" not in kw:
             info = PIL.PngImagePlugin.PngInfo()

@@ -20,8 +20,8 @@ MINI_WRIGHT = [512, 430, 520, 428, 500, 600, 364, 380, 658, 445, 432, 626, 260, 
 SHROUT_FLEISS = [[9, 2, 5, 8], [6, 1, 3, 2], [8, 4, 6, 8], [7, 1, 2, 6], [10, 5, 6, 9], [6, 2, 4, 7]]
 
 # Bland & Altman (2007), J Biopharm Stat 17:571, table 1 (the study of Bland & Altman 1999, Stat Methods Med Res
-# 8:135, table 4, whose printed values are said to differ slightly from these): cardiac ejection fraction by radionuclide ventriculography (RV) and impedance cardiography (IC),
-# 12 subjects, 60 pairs (3-6 per subject). For "the true value varies" the paper prints: mean difference 0.6021667,
+# 8:135, table 4, whose printed values are said to differ slightly from these): cardiac ejection fraction by
+# radionuclide ventriculography (RV) and impedance cardiography (IC), 12 subjects, 60 pairs (3-6 per subject). For "the true value varies" the paper prints: mean difference 0.6021667,
 # residual (within-subject) mean square 0.170714026, subjects' mean square 4.2090856, divisor 4.9818182, total
 # variance 0.98133606, SD 0.99062408, limits (1.96 SD) -1.3394565 to 2.5437899.
 CO_COUNTS = [5, 4, 6, 5, 6, 4, 4, 6, 3, 5, 6, 6]

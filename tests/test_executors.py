@@ -39,6 +39,21 @@ def test_a_lane_changes_kind_once_and_a_report_worker_holds_none_of_the_numerics
         ex.shutdown()
 
 
+def test_a_lane_whose_worker_died_gets_a_new_one():
+    import signal
+
+    ex = local_executor(1)
+    try:
+        first = ex.submit(_on(REPORT, os.getpid)).result(timeout=60)
+        died = ex.submit(_on(REPORT, os.kill, first, signal.SIGKILL))
+        with pytest.raises(cf.process.BrokenProcessPool):
+            died.result(timeout=60)
+        again = ex.submit(_on(REPORT, os.getpid)).result(timeout=60)
+        assert again != first and ex.switches == 0
+    finally:
+        ex.shutdown()
+
+
 def test_job_functions_name_their_lane_and_a_wrong_one_is_refused():
     assert lane_of(pipeline.job_report) == REPORT
     assert {lane_of(f) for f in (pipeline.job_validate, pipeline.job_loo, pipeline.job_per_trial,

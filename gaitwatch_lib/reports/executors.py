@@ -70,7 +70,7 @@ class LocalExecutor:
     scheduler never submits more. :meth:`submit` routes a job by
     :func:`lane_of` its function: to an idle lane of that kind, else to an
     empty lane, else to an idle lane of the other kind, whose process is
-    stopped first.
+    stopped first. A lane whose process died gets a new one for its next job.
     """
 
     def __init__(self, workers: int):
@@ -88,6 +88,10 @@ class LocalExecutor:
 
     def _lane_for(self, kind: str) -> int:
         lanes = range(self.slots)
+        for i in lanes:  # a lane whose process died (its job failed with BrokenProcessPool) starts afresh
+            if self._pools[i] is not None and getattr(self._pools[i][1], "_broken", False):
+                self._pools[i][1].shutdown(wait=False)
+                self._pools[i], self._jobs[i] = None, None
         for i in lanes:
             if self._pools[i] is not None and self._pools[i][0] == kind and self._idle(i):
                 return i

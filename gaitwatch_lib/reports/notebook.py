@@ -11,7 +11,7 @@ import math
 
 from gaitwatch_lib.figures import PALETTE_KEY, use_style
 from gaitwatch_lib.paths import default_study_manifest, resolve
-from gaitwatch_lib.study_manifest import load_study, study_inputs  # noqa: F401  (notebooks call notebook.study_inputs)
+from gaitwatch_lib.study_manifest import load_study, study_inputs  # noqa: F401  (notebook.study_inputs)
 from gaitwatch_lib.device.profile import load_profile
 
 

@@ -38,9 +38,10 @@ from gaitwatch_lib.orientation.leg_pitch import LEGS_PARAMS
 from gaitwatch_lib.validation import agreement as agr
 from gaitwatch_lib.validation.figures import METHOD_COLORS, SEGMENT_ORDER, plot_all_segments
 from gaitwatch_lib.validation.metrics import agreement
+from gaitwatch_lib.study_manifest import EXPERIMENTS
 from gaitwatch_lib.validation.strides import cycle_curves
 
-EXPERIMENT_ORDER = ("fast_walking", "jumping", "leg_swing", "freezing", "normal_gait")
+EXPERIMENT_ORDER = EXPERIMENTS  # the manual's chapter-5 order, as the manifest lists them
 #: The frozen methods the "best-frozen" choice is made among (not the teaching baselines acc and gyro,
 #: not the reproduction of the lab's filter, not vqf).
 FROZEN_METHODS = ("kf", "gated-kf", "smoother", "inertial", "mekf")

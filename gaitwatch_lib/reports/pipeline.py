@@ -326,7 +326,6 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
     """
     from gaitwatch_lib.reports import summary_plan as summ  # not .summary: this process holds no numerics
     from gaitwatch_lib.reports.runner import BuildInterrupted, ReportResult, is_current
-
     from gaitwatch_lib.reports.trial_results import RESULTS_DIR
 
     out = Path(out_dir).resolve()
