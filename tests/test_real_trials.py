@@ -248,3 +248,22 @@ def test_a_unit_without_data_is_skipped_and_said(walk, tmp_path):
     tv = validate_trial(st.trials[0], default_profile(), ["kf"])
     assert "left_shank" in tv.skipped and "no data from the unit" in tv.skipped["left_shank"]
     assert tv.validated and "left_shank" not in tv.segments
+
+
+def test_a_trunk_unit_without_data_leaves_the_turns_uncompensated_and_says_so(walk, tmp_path):
+    rec, mk, truth = walk
+    counts = np.array(rec.counts)
+    channels = [c.channel for c in default_profile().channels if c.unit == "trunk" and c.sensor == "gyro"]
+    assert len(channels) == 3
+    for ch in channels:
+        counts[:, ch - 1] = counts[0, ch - 1]
+    st = _study(tmp_path, [("dead_trunk", "normal_gait", GaitWatchRecording(header=rec.header, counts=counts), mk)])
+    tv = validate_trial(st.trials[0], default_profile(), ["inertial"])
+    assert tv.validated, tv.status()
+    assert any(p.startswith("turns not compensated (inertial)") and "constant" in p for p in tv.problems), tv.problems
+    assert all(sv.vertical_rate_dps is None for sv in tv.segments.values())
+    # with its trunk, the same trial hands inertial the trunk's vertical rate
+    whole = validate_trial(_study(tmp_path / "whole", [("whole", "normal_gait", rec, mk)]).trials[0],
+                           default_profile(), ["inertial"])
+    assert not any(p.startswith("turns not compensated") for p in whole.problems)
+    assert all(sv.vertical_rate_dps is not None for sv in whole.segments.values())

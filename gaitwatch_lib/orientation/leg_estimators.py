@@ -45,6 +45,7 @@ from gaitwatch_lib.orientation.pitch.kalman import (GatedKalmanParams, KalmanPar
     acc_norm_deviation_g, acc_norm_obs_noise_deg, deviation_obs_noise_deg, gated_kalman_pitch, kalman_pitch,
     smooth_pitch)
 from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams, lab_kalman_pitch
+from gaitwatch_lib.orientation.pitch.turn_crosstalk import MAX_GAIN, crosstalk_gain, heading_deg
 from gaitwatch_lib.orientation.quaternion.mekf import MekfParams, mekf_orientation
 
 #: FSD threshold of the legs' intensity detector (dB), the lab's leg setting
@@ -52,6 +53,9 @@ from gaitwatch_lib.orientation.quaternion.mekf import MekfParams, mekf_orientati
 LEG_FSD_THRESHOLD_DB = 3.0
 #: Iterations of :func:`pitch_inertial` (the slow error converges in a few).
 INERTIAL_ITERATIONS = 3
+#: ``inertial`` with the trunk's vertical rate: most regressions of the turns' leak gain, and the change
+#: of the gain that ends them (dimensionless; :mod:`gaitwatch_lib.orientation.pitch.turn_crosstalk`).
+TURN_PASSES, TURN_GAIN_TOLERANCE = 6, 0.002
 
 
 def _inputs(gyro_y_dps, acc_xz_g, fs_hz):
@@ -81,12 +85,17 @@ class PreparedInputs:
         Sampling rate (Hz), > 0.
     saturated : array_like of bool, shape (n,), or None
         As given: samples whose accelerometer is at its rails.
+    vertical_rate_dps : ndarray, shape (n,), or None
+        The trunk's rate about the vertical (deg/s,
+        :func:`~gaitwatch_lib.orientation.pitch.turn_crosstalk.vertical_rate_dps`),
+        when known: ``inertial`` then removes the turns' leak into the rate.
     """
 
     gyro_y_dps: np.ndarray
     acc_xz_g: np.ndarray
     fs_hz: float
     saturated: object = None
+    vertical_rate_dps: object = None
 
     @cached_property
     def acc_pitch_deg(self) -> np.ndarray:
@@ -130,7 +139,7 @@ class PreparedInputs:
                                    initial_deg=self.initial_pitch_deg)
 
 
-def prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated=None) -> PreparedInputs:
+def prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, vertical_rate_dps=None) -> PreparedInputs:
     """A segment's inputs, checked once, for the ``*_prepared`` estimators (see :class:`PreparedInputs`).
 
     Parameters
@@ -143,6 +152,9 @@ def prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated=None) -> PreparedInput
         Sampling rate, Hz.
     saturated : array_like of bool, shape (n,), optional
         Samples whose accelerometer is at its rails.
+    vertical_rate_dps : array_like, shape (n,), optional
+        The trunk's rate about the vertical (deg/s), for ``inertial``'s turn
+        compensation (:mod:`gaitwatch_lib.orientation.pitch.turn_crosstalk`).
 
     Returns
     -------
@@ -154,7 +166,10 @@ def prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated=None) -> PreparedInput
         Inputs that are not of these shapes or lengths, or a bad ``fs_hz`` (naming the argument).
     """
     w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)
-    return PreparedInputs(w, a, fs_hz, saturated)
+    if vertical_rate_dps is not None:
+        vertical_rate_dps = _checks.array_1d("vertical_rate_dps", vertical_rate_dps)
+        _checks.same_length(gyro_y_dps=w, vertical_rate_dps=vertical_rate_dps)
+    return PreparedInputs(w, a, fs_hz, saturated, vertical_rate_dps)
 
 
 def _prepared(prepared) -> PreparedInputs:
@@ -347,7 +362,8 @@ def pitch_smoother_prepared(prepared: PreparedInputs, *, params: SmootherParams)
                         initial_pitch_deg=p.initial_pitch_deg, initial_bias_dps=p.initial_bias_dps).pitch_deg
 
 
-def pitch_inertial(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: InertialParams):
+def pitch_inertial(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: InertialParams,
+                   vertical_rate_dps=None):
     r"""Offline: the integrated rate, its slow error removed with the accelerometer in the navigation frame.
 
     Parameters
@@ -376,11 +392,28 @@ def pitch_inertial(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: Inert
     :math:`\delta = \operatorname{atan2}(\bar a_x, \bar a_z)`, which is
     removed; a few iterations (:data:`INERTIAL_ITERATIONS`) converge. This is the idea of vqf's filtering
     in an almost inertial frame, done offline with a zero-phase filter.
-    Saturated accelerometer samples are interpolated over. The same as
-    :func:`pitch_inertial_prepared` on :func:`prepare_inputs` of the inputs.
+    Saturated accelerometer samples are interpolated over.
+
+    Turns: the unit's Y axis is never quite horizontal, so a turn about the
+    vertical leaks into the rate, :math:`\omega_y = \dot\theta + k\,\omega_v`
+    (:mod:`gaitwatch_lib.orientation.pitch.turn_crosstalk`), and leaves a
+    step in the integrated angle that the slow correction spreads over
+    seconds. With ``vertical_rate_dps``, the gain :math:`k` is regressed from
+    the correction on the low-passed heading
+    (:func:`~gaitwatch_lib.orientation.pitch.turn_crosstalk.crosstalk_gain`),
+    :math:`k\,\omega_v` taken off the rate and the method run again: the gain
+    is the root of "the correction still asks for a gain", found by secant
+    steps until that is below :data:`TURN_GAIN_TOLERANCE` (at most
+    :data:`TURN_PASSES` runs; one regression alone overshoots, the correction
+    not being a plain low-pass of the error). No turn of at least
+    :data:`~gaitwatch_lib.orientation.pitch.turn_crosstalk.MIN_TURN_DEG`: no change.
+    ``gaitwatch bench lab`` shows what it does on lab-like trials with turns,
+    beside vqf (which has no trunk rate); the README gives the figures.
+    The same as :func:`pitch_inertial_prepared` on :func:`prepare_inputs` of the inputs.
     """
     _checks.instance("params", params, InertialParams)
-    return pitch_inertial_prepared(prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated), params=params)
+    return pitch_inertial_prepared(prepare_inputs(gyro_y_dps, acc_xz_g, fs_hz, saturated, vertical_rate_dps),
+                                   params=params)
 
 
 def pitch_inertial_prepared(prepared: PreparedInputs, *, params: InertialParams):
@@ -394,18 +427,44 @@ def pitch_inertial_prepared(prepared: PreparedInputs, *, params: InertialParams)
     if good.sum() < 2:
         return theta.copy()  # a new array, as ever: the prepared one stays as it is
     sos = scipy.signal.butter(2, min(1.0 / (2 * np.pi * tau_s), 0.4 * fs_hz), fs=fs_hz, output="sos")
-    idx = np.arange(w.size)
+    out = _inertial_passes(theta, a, good, sos)
+    if p.vertical_rate_dps is None:
+        return wrap_deg(out)
+    psi = heading_deg(p.vertical_rate_dps, fs_hz)
+
+    def step(gain, out):  # the gain the correction still asks for, on the rate less gain * the vertical rate
+        return crosstalk_gain(theta - gain * psi - out, psi, fs_hz, tau_s)
+
+    # secant iterations on step(gain) = 0 (step is nearly linear in the gain: one secant lands near the root)
+    g0, f0 = 0.0, step(0.0, out)
+    if f0 == 0.0:
+        return wrap_deg(out)  # no turn to learn from
+    g1 = float(np.clip(f0, -MAX_GAIN, MAX_GAIN))
+    for _ in range(TURN_PASSES):
+        out = _inertial_passes(theta - g1 * psi, a, good, sos)
+        f1 = step(g1, out)
+        if abs(f1) < TURN_GAIN_TOLERANCE or f1 == f0:
+            break
+        g0, g1, f0 = g1, float(np.clip(g1 - f1 * (g1 - g0) / (f1 - f0), -MAX_GAIN, MAX_GAIN)), f1
+        if g1 == g0:
+            break
+    return wrap_deg(out)
+
+
+def _inertial_passes(theta, a, good, sos):
+    """:func:`pitch_inertial`'s correction of the angle ``theta`` (deg, not wrapped) by the low-passed gravity."""
+    idx = np.arange(theta.size)
     for _ in range(INERTIAL_ITERATIONS):
         th = np.radians(theta)
         c, s = np.cos(th), np.sin(th)
         xn = np.interp(idx, idx[good], (c * a[:, 0] + s * a[:, 1])[good])
         zn = np.interp(idx, idx[good], (-s * a[:, 0] + c * a[:, 1])[good])
-        if w.size > 3 * (2 * len(sos) + 1):
+        if theta.size > 3 * (2 * len(sos) + 1):
             xn, zn = scipy.signal.sosfiltfilt(sos, xn), scipy.signal.sosfiltfilt(sos, zn)
         else:
-            xn, zn = np.full(w.size, xn.mean()), np.full(w.size, zn.mean())
+            xn, zn = np.full(theta.size, xn.mean()), np.full(theta.size, zn.mean())
         theta = theta - np.degrees(np.arctan2(xn, zn))
-    return wrap_deg(theta)
+    return theta
 
 
 def _axes3(w, a, fs_hz):

@@ -25,7 +25,9 @@ method             what it is
                    samples not trusted
 ``inertial``       offline: gyro integration (bias from the initial
                    standing) corrected by the accelerometer low-passed in
-                   the navigation frame, where the motion averages out
+                   the navigation frame, where the motion averages out;
+                   with the trunk's vertical rate, the turns' leak into
+                   the rate removed (``vertical_rate_dps``)
 ``mekf``           the project's quaternion filter (offline), on the
                    unit's axes with the missing ones set to zero
 ``vqf``            vqf offline (peer), same inputs
@@ -67,7 +69,7 @@ from gaitwatch_lib.orientation.pitch.lab import LAB_LEG_KF
 from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
 
 __all__ = [
-    "METHODS", "FROZEN_PARAMS", "LEGS_PARAMS_FILE", "LEGS_FILE_METHODS", "LEG_KF", "LEG_GATED", "LEG_SMOOTHER",
+    "METHODS", "TURN_COMPENSATED", "FROZEN_PARAMS", "LEGS_PARAMS_FILE", "LEGS_FILE_METHODS", "LEG_KF", "LEG_GATED", "LEG_SMOOTHER",
     "LEG_INERTIAL", "LEG_MEKF", "leg_pitch", "leg_pitch_prepared", "prepare_inputs", "PreparedInputs",
     "PREPARED_METHODS", "KalmanParams", "GatedKalmanParams", "SmootherParams", "InertialParams",
     "MekfParams",
@@ -78,6 +80,8 @@ __all__ = [
 
 #: The leg methods, in the order the reports show them.
 METHODS = names(LEG)
+#: Methods that take the trunk's vertical rate (``vertical_rate_dps``) and remove the turns' leak with it.
+TURN_COMPENSATED = ("inertial",)
 #: The file of the tuned leg parameters.
 LEGS_PARAMS_FILE = PARAMS_DIR / "legs.toml"
 #: The methods whose frozen parameters ``legs.toml`` holds: the tuned ones, then the others with
@@ -102,7 +106,7 @@ PREPARED_METHODS = MappingProxyType({"kf": pitch_kf_prepared, "gated-kf": pitch_
                                      "smoother": pitch_smoother_prepared, "inertial": pitch_inertial_prepared})
 
 
-def leg_pitch(method: str, gyro_y_dps, acc_xz_g, fs_hz, saturated=None, params=None):
+def leg_pitch(method: str, gyro_y_dps, acc_xz_g, fs_hz, saturated=None, params=None, vertical_rate_dps=None):
     """Pitch of a leg segment by ``method`` (one of :data:`METHODS`), degrees.
 
     Parameters
@@ -120,6 +124,11 @@ def leg_pitch(method: str, gyro_y_dps, acc_xz_g, fs_hz, saturated=None, params=N
     params : parameter object, optional
         Of the method's class (:mod:`gaitwatch_lib.orientation.methods`);
         default its :data:`FROZEN_PARAMS`. Methods without parameters take none.
+    vertical_rate_dps : array_like, shape (n,), optional
+        The trunk's rate about the vertical (deg/s), where the trunk unit
+        recorded: the methods of :data:`TURN_COMPENSATED` remove the turns' leak
+        into the rate with it (:mod:`gaitwatch_lib.orientation.pitch.turn_crosstalk`);
+        the others do not use it.
 
     Returns
     -------
@@ -140,6 +149,9 @@ def leg_pitch(method: str, gyro_y_dps, acc_xz_g, fs_hz, saturated=None, params=N
         m.check_params(params)
         return m.function(gyro_y_dps, acc_xz_g, fs_hz, saturated=saturated)
     p = FROZEN_PARAMS[method] if params is None else m.check_params(params)
+    if method in TURN_COMPENSATED:
+        return m.function(gyro_y_dps, acc_xz_g, fs_hz, saturated=saturated, params=p,
+                          vertical_rate_dps=vertical_rate_dps)
     return m.function(gyro_y_dps, acc_xz_g, fs_hz, saturated=saturated, params=p)
 
 
@@ -177,7 +189,7 @@ def leg_pitch_prepared(method: str, prepared: PreparedInputs, params=None):
     function = PREPARED_METHODS.get(method)
     if function is None:
         return leg_pitch(method, prepared.gyro_y_dps, prepared.acc_xz_g, prepared.fs_hz,
-                         saturated=prepared.saturated, params=params)
+                         saturated=prepared.saturated, params=params, vertical_rate_dps=prepared.vertical_rate_dps)
     m = registered(method, LEG)
     p = FROZEN_PARAMS[method] if params is None else m.check_params(params)
     return function(prepared, params=p)

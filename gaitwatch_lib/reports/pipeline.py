@@ -483,7 +483,7 @@ def build(jobs, out_dir, executor, slots: int, force: bool = False, progress=Non
 def _for_paper(tv, keep):
     """What the paper figures and tables need of a validation: the estimates of the methods ``keep``."""
     segs = {s: dataclasses.replace(sv, estimates_deg={m: e for m, e in sv.estimates_deg.items() if m in keep},
-                                   gyro_y_dps=None, acc_xz_g=None, acc_saturated=None)
+                                   gyro_y_dps=None, acc_xz_g=None, acc_saturated=None, vertical_rate_dps=None)
             for s, sv in tv.segments.items()}
     return dataclasses.replace(tv, segments=segs)
 

@@ -80,7 +80,8 @@ def _rows_for(tv, method, est_by_seg, extra=None):
 def _retuned(tv, method, params):
     out = {}
     for seg, sv in tv.segments.items():
-        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params)
+        est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params,
+                        vertical_rate_dps=sv.vertical_rate_dps)
         try:
             est = est - static_offset_deg(est, sv.reference_deg, tv.quiet)
         except ValueError:

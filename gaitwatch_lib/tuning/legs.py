@@ -112,7 +112,7 @@ def _prepare_segments(validations) -> dict:
 
 def _prepare_one(sv, fs_hz):
     try:
-        return prepare_inputs(sv.gyro_y_dps, sv.acc_xz_g, fs_hz, sv.acc_saturated)
+        return prepare_inputs(sv.gyro_y_dps, sv.acc_xz_g, fs_hz, sv.acc_saturated, sv.vertical_rate_dps)
     except ValueError:
         return None
 
@@ -124,7 +124,8 @@ def _segment_scores(tv, method, params, prepared) -> dict:
     for seg, sv in tv.segments.items():
         prep = segs.get(seg)
         if prep is None:
-            est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params)
+            est = leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz, saturated=sv.acc_saturated, params=params,
+                            vertical_rate_dps=sv.vertical_rate_dps)
         else:
             est = leg_pitch_prepared(method, prep, params=params)
         try:

@@ -15,6 +15,10 @@ For one trial (a GaitWatch recording and its Qualisys capture):
    the GaitWatch time axis; a refused synchronisation ends the trial with the
    reason and its evidence (``sync_error``), no segment and no metric;
 4. estimate every segment's pitch with every method of :mod:`gaitwatch_lib.orientation.leg_pitch`;
+   the trunk unit's rate about the vertical (:func:`trunk_vertical_rate`) goes
+   to the methods that remove the turns' leak into a leg unit's rate with it
+   (:data:`~gaitwatch_lib.orientation.leg_pitch.TURN_COMPENSATED`); a trial
+   whose trunk unit has no data says so and runs them without;
 5. remove each estimate's static offset against the reference over the first
    quiet standing inside the capture (the IMU and the marker triangle are not
    mounted parallel), as the lab did;
@@ -40,7 +44,7 @@ import numpy as np
 from gaitwatch_lib.device.profile import calibrate_recording, LEG_UNITS, load_profile
 from gaitwatch_lib.errors import GaitWatchError, SynchronisationError
 from gaitwatch_lib.io.marker_sets import LAB_MARKER_SET
-from gaitwatch_lib.orientation.leg_pitch import METHODS, leg_pitch
+from gaitwatch_lib.orientation.leg_pitch import METHODS, TURN_COMPENSATED, leg_pitch
 from gaitwatch_lib.validation.metrics import agreement, detect_cycles, per_cycle, quiet_period, static_offset_deg
 from gaitwatch_lib.io.markers import MarkerData, MarkerNotFoundError
 from gaitwatch_lib.io.qualisys import read_markers
@@ -86,6 +90,7 @@ class SegmentValidation:
     gyro_y_dps: np.ndarray = None  #: the calibrated inputs the methods ran on (for tuning)
     acc_xz_g: np.ndarray = None
     acc_saturated: np.ndarray = None
+    vertical_rate_dps: np.ndarray = None  #: the trunk's rate about the vertical (deg/s), or None (the same array for each segment)
 
 
 @dataclass(frozen=True)
@@ -185,6 +190,26 @@ def _flat_units(sig, segments, fs_hz: float) -> dict:
         if w.size < fs_hz or (np.nanstd(w) < 0.05 and np.all(np.nanstd(a, axis=0) < 1e-4)):
             out[seg] = "no data from the unit (its gyroscope and accelerometer channels are constant)"
     return out
+
+
+def trunk_vertical_rate(sig) -> tuple:
+    """The trunk unit's rate about the vertical (deg/s, shape (n,)) and None, or None and why it has none.
+
+    From the calibrated trunk gyroscope and accelerometer
+    (:func:`gaitwatch_lib.orientation.pitch.turn_crosstalk.vertical_rate_dps`);
+    a trunk unit whose channels are constant or not finite has none.
+    """
+    from gaitwatch_lib.orientation.pitch.turn_crosstalk import vertical_rate_dps
+
+    g, a = sig.gyro_dps.get("trunk"), sig.acc_g.get("trunk")
+    if g is None or a is None:
+        return None, "the profile maps no trunk gyroscope or accelerometer"
+    if not np.isfinite(g).any() or np.all(np.nanstd(g, axis=0) < 0.05):
+        return None, "the trunk unit's gyroscope channels are constant (no data)"
+    try:
+        return vertical_rate_dps(g, a, sig.fs_hz), None
+    except ValueError as exc:
+        return None, f"the trunk unit gives no vertical: {exc}"
 
 
 #: The end of the quiet standing left out of the static alignment, before the motion starts (s).
@@ -407,6 +432,9 @@ def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, m
                                truth_sync, trial.subject, sync_error=exc, marker_notes=notes,
                                events=trial_events(sig, flat, truth))
 
+    vertical, why = trunk_vertical_rate(sig)
+    if vertical is None:
+        problems.append(f"turns not compensated ({', '.join(TURN_COMPENSATED)}): {why}")
     if not mpitch:
         return refused(SynchronisationError(
             f"no segment has a marker pitch to synchronise on (the capture {trial.qualisys.name} has the labels "
@@ -434,7 +462,8 @@ def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, m
         sat = sig.saturated[f"{seg}/acc"] | sig.saturated[f"{seg}/gyro"]
         ests, offs = {}, {}
         for method in methods:
-            est = leg_pitch(method, w, a, fs, saturated=sig.saturated[f"{seg}/acc"], **method_params.get(method, {}))
+            est = leg_pitch(method, w, a, fs, saturated=sig.saturated[f"{seg}/acc"], vertical_rate_dps=vertical,
+                            **method_params.get(method, {}))
             try:
                 off = static_offset_deg(est, ref, quiet)
             except ValueError:
@@ -452,7 +481,7 @@ def validate_trial(trial, profile, methods=METHODS, *, max_gap_s: float = 0.1, m
         if gap > 0.1:
             problems.append(f"{seg}: {gap:.0%} of the overlap has no marker pitch (long gaps)")
         segs[seg] = SegmentValidation(seg, ref, ests, offs, tr, gap, float(sat.mean()), detect_cycles(w, fs),
-                                      w, a, sig.saturated[f"{seg}/acc"])
+                                      w, a, sig.saturated[f"{seg}/acc"], vertical)
     return TrialValidation(trial.id, trial.experiment, fs, t, sync, quiet, segs, skipped, problems, truth_sync,
                            trial.subject, marker_notes=notes,
                            events=trial_events(sig, flat, truth, markers, marker_set, sync))
