@@ -68,6 +68,8 @@ def test_gaitmap_offsets_are_found(real_data):
     for foot in ("left", "right"):  # issue 6: our best method no worse than vqf on each foot
         ours = min(v for (t, m), v in rmse.items() if t == foot and not m.startswith("vqf"))
         assert ours <= rmse[(foot, "vqf-offline-6d")], (foot, rmse)
+    for foot in ("left", "right"):  # real turns: the leak removed with the vertical rate, a real gain
+        assert rmse[(foot, "inertial+turns")] < 0.6 * rmse[(foot, "inertial")], (foot, rmse)
     assert all(abs(v) < 0.005 for v in offs.values()), offs  # the streams start together
     shifted = gaitmap.run(d, shift_s=1.234, out=open("/dev/null", "w"))
     for r in shifted:

@@ -22,7 +22,10 @@ The planar methods (leg methods of the registry, :mod:`gaitwatch_lib.orientation
 ``acc``, ``kf``, ``smoother``, ``inertial``, with their frozen parameters) use only the
 pitch-axis gyroscope and the X/Z accelerometer, as a GaitWatch leg unit provides; a foot also
 rolls and turns in swing, which costs them here, while the 6D methods (triaxial:
-``mekf-offline``, ``vqf-offline-6d``) use all axes.
+``mekf-offline``, ``vqf-offline-6d``) use all axes. ``inertial+turns`` is ``inertial`` given the
+rate about the vertical (:mod:`gaitwatch_lib.orientation.pitch.turn_crosstalk`), here from the foot
+unit's own three axes (a GaitWatch takes the trunk box's): the subject turns several times in this
+walk, and each turn leaks into the pitch-axis gyroscope.
 
 Prints one JSON line per foot and method ``{"trial", "method", "rmse_deg",
 "offset_s"}`` and one per method with ``"trial": "mean"``.
@@ -41,12 +44,13 @@ from gaitwatch_lib.datasets.gaitmap import (FEET, IMU_RATE_HZ, MOCAP_RATE_HZ, fo
 from gaitwatch_lib.errors import FileFormatError
 from gaitwatch_lib.orientation.leg_pitch import leg_pitch
 from gaitwatch_lib.orientation.methods import LEG, TRIAXIAL, method
+from gaitwatch_lib.orientation.pitch.turn_crosstalk import vertical_rate_dps
 from gaitwatch_lib.validation.metrics import agreement, quiet_period, static_offset_deg
 from gaitwatch_lib.validation.synchronisation import estimate_sync
 
 
 #: The registry's methods run on each foot: (family, name), in print order.
-FOOT_METHODS = ((LEG, "acc"), (LEG, "kf"), (LEG, "smoother"), (LEG, "inertial"),
+FOOT_METHODS = ((LEG, "acc"), (LEG, "kf"), (LEG, "smoother"), (LEG, "inertial"), (LEG, "inertial+turns"),
                 (TRIAXIAL, "mekf-offline"), (TRIAXIAL, "vqf-offline-6d"))
 
 
@@ -54,14 +58,16 @@ def foot_methods(acc_g, gyro_dps, fs_hz) -> dict:
     """Foot pitch (deg) by each of :data:`FOOT_METHODS`: ours and vqf in the same run.
 
     Leg methods get the pitch-axis rate and the X/Z accelerometer (frozen
-    parameters, :func:`~gaitwatch_lib.orientation.leg_pitch.leg_pitch`);
-    triaxial ones all axes (rad/s), their quaternion's pitch.
+    parameters, :func:`~gaitwatch_lib.orientation.leg_pitch.leg_pitch`; ``inertial+turns``
+    with the foot's rate about the vertical); triaxial ones all axes (rad/s), their quaternion's pitch.
     """
     w, a2 = gyro_dps[:, 1], acc_g[:, [0, 2]]
     gyr_rps = np.radians(gyro_dps)
     out = {}
     for needs, name in FOOT_METHODS:
-        if needs == LEG:
+        if name == "inertial+turns":
+            out[name] = leg_pitch("inertial", w, a2, fs_hz, vertical_rate_dps=vertical_rate_dps(gyro_dps, acc_g, fs_hz))
+        elif needs == LEG:
             out[name] = leg_pitch(name, w, a2, fs_hz)
         else:
             out[name] = quat_pitch_deg(method(name, TRIAXIAL).function(gyr_rps, acc_g, fs_hz))
