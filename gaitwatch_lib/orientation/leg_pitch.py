@@ -69,7 +69,8 @@ from gaitwatch_lib.orientation.pitch.lab import LAB_LEG_KF
 from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
 
 __all__ = [
-    "METHODS", "TURN_COMPENSATED", "FROZEN_PARAMS", "LEGS_PARAMS_FILE", "LEGS_FILE_METHODS", "LEG_KF", "LEG_GATED", "LEG_SMOOTHER",
+    "METHODS", "TURN_COMPENSATED", "FROZEN_PARAMS", "LEGS_PARAMS_FILE", "LEGS_FILE_METHODS", "LEG_KF", "LEG_GATED",
+    "LEG_SMOOTHER",
     "LEG_INERTIAL", "LEG_MEKF", "leg_pitch", "leg_pitch_prepared", "prepare_inputs", "PreparedInputs",
     "PREPARED_METHODS", "KalmanParams", "GatedKalmanParams", "SmootherParams", "InertialParams",
     "MekfParams",

@@ -90,7 +90,8 @@ class SegmentValidation:
     gyro_y_dps: np.ndarray = None  #: the calibrated inputs the methods ran on (for tuning)
     acc_xz_g: np.ndarray = None
     acc_saturated: np.ndarray = None
-    vertical_rate_dps: np.ndarray = None  #: the trunk's rate about the vertical (deg/s), or None (the same array for each segment)
+    #: the trunk's rate about the vertical (deg/s), or None; the same array for each segment of a trial
+    vertical_rate_dps: np.ndarray = None
 
 
 @dataclass(frozen=True)
