@@ -319,11 +319,23 @@ def test_a_short_hole_in_the_medio_lateral_sources_is_bridged_not_taken_from_the
         assert np.all(np.isfinite(mp.pitch_deg[500:560])) and np.max(err) < 1e-6
     else:
         assert np.isnan(mp.pitch_deg[500:560]).all() and np.nanmax(err) < 1e-6
-    # a hole longer than max_gap_s is not bridged: the lab's direction, reported as such
+    # a hole longer than max_gap_s is not bridged. Facing 150 deg away, the lab's direction disagrees with
+    # the markers' axis on either side of the hole: those frames get no axis and no pitch, said as such
+    # (before, the lab's direction gave them a pitch off by about -80 deg)
     long = _with_gap(_with_gap(cap, "left_back_shank", slice(515, 600)), "left_hip", slice(524, 600))
     mp = segment_pitch(long, "left_thigh", method, max_gap_s=0.1)
+    assert mp.ml_source["lab"] == 0.0 and np.isnan(mp.pitch_deg[524:560]).all()
+    assert np.nanmax(np.abs(mp.pitch_deg - _truth(yaw, THIGH))) < 1e-6
     if method == "triangle":  # frames 524-560, until the thigh's triangle is back
+        assert mp.lab_refused_frames == 36 and "36 of them with no medio-lateral axis" in mp.describe()
+    # facing the lab's forward axis, the lab's direction agrees with the markers' and is taken, said as such
+    yaw = 10.0
+    cap = _with_gap(_capture(yaw, THIGH, SHANK), "left_up_thigh", slice(500, 560))
+    long = _with_gap(_with_gap(cap, "left_back_shank", slice(515, 600)), "left_hip", slice(524, 600))
+    mp = segment_pitch(long, "left_thigh", method, max_gap_s=0.1)
+    if method == "triangle":
         assert mp.ml_source["lab"] * np.isfinite(mp.pitch_deg).sum() == pytest.approx(36)
-        assert "the lab's fixed direction in 3 %" in mp.describe()
+        assert "the lab's fixed direction in 3 %" in mp.describe() and mp.lab_refused_frames == 0
+        assert np.isfinite(mp.pitch_deg[524:560]).all()
     else:  # the line has no pitch where the upper marker is missing
         assert mp.ml_source["lab"] == 0.0 and np.isnan(mp.pitch_deg[500:560]).all()

@@ -25,6 +25,11 @@ right), ``x = y x z`` forward, and the pitch is the formula of
 3. ``"pelvis"``: ``unit(p_right - p_left)`` of the marker set's pelvis markers;
 4. ``"lab"``: the lab's fixed direction ``forward x up`` (the subject's right
    when walking along ``forward_axis``: ``-Y`` for ``+X`` forward and ``+Z`` up).
+   In a trial whose markers give the axis elsewhere, a frame takes it only
+   where it lies within :data:`MAX_LAB_DEVIATION_DEG` (45 deg) of the nearest
+   frame's measured axis; otherwise that frame has no axis and no pitch (a gap):
+   a few frames of it while the subject faced away put the pitch off by 110 deg
+   (a simulated fast-walking trial of seed 31, its shank RMSE 6.3 deg).
 
 A source whose direction is within about 6 deg of the segment axis (so that
 ``y`` cannot be made orthogonal to it) is passed over in that frame. A hole of
@@ -72,59 +77,8 @@ worst trial-segment: the wobble in its sides costs less than three sides
 gain. Low-passing the axis (zero-phase Butterworth-2, renormalised) moves the
 RMSE 0.002 deg at most: the axis enters the pitch only through its tilt from the
 horizontal, so its wobble is second order; not done (no cutoff, no edge
-effects). To reproduce (``python this.py 2``; a study takes ~15 s to simulate)::
-
-    import sys
-    from pathlib import Path
-    import numpy as np, scipy.signal
-    from gaitwatch_lib.io.qualisys import read_markers
-    from gaitwatch_lib.simulate.study import simulate_study
-    from gaitwatch_lib.study_manifest import load_study
-    from gaitwatch_lib.validation import marker_pitch as mp
-    from gaitwatch_lib.validation.trial import load_truth_pitch, validate_trial_flagged
-
-    def lowpass(y, src, fs, fc):  # zero-phase Butterworth-2 per run of measured frames, renormalised
-        out, run = y.copy(), np.diff(np.r_[0, ((src >= 0) & (src < 3)).astype(int), 0])
-        b, a = scipy.signal.butter(2, fc / (fs / 2))
-        for i, j in zip(np.flatnonzero(run == 1), np.flatnonzero(run == -1)):
-            if j - i > 9:
-                out[i:j] = scipy.signal.filtfilt(b, a, y[i:j], axis=0)
-        return mp._unit(out, 0.0)
-
-    seed, out = int(sys.argv[1]), Path(f"/tmp/h1b_seed{sys.argv[1]}")
-    study = load_study(out) if out.exists() else simulate_study(out, seed, trials_per_experiment=2)
-    err = {}
-    for trial in study.trials:
-        tv = validate_trial_flagged(trial, study.profile(), ["kf"])
-        if tv.sync is None:
-            continue
-        m, ms = read_markers(trial.qualisys), trial.markers or mp.LAB_MARKER_SET
-        t_gw = tv.sync.to_gaitwatch_time(np.arange(m.n_frames) / m.rate_hz)
-        quiet = (t_gw >= tv.time_s[tv.quiet][0]) & (t_gw <= tv.time_s[tv.quiet][-1])
-        static = np.arange(m.n_frames) / m.rate_hz < 2.0
-        for seg in mp.SEGMENTS:
-            try:
-                own = mp._segment_labels(m, seg, None, ms)
-            except KeyError:
-                continue
-            f = mp._Filled(m, 0.1)
-            lo, up = f[own.lower], f[own.upper]
-            third = f[own.third] if own.third else np.full_like(lo, np.nan)
-            y, src = mp._medio_lateral(mp._ml_candidates(f, own, seg, ms, "+x", "+z"), lo - up, m.rate_hz, 0.1)
-            ref = np.interp(t_gw, *load_truth_pitch(trial, seg), left=np.nan, right=np.nan)
-            for fc in (None, 2.0, 3.0):
-                yy = y if fc is None else lowpass(y, src, m.rate_hz, fc)
-                for method in ("triangle", "line"):
-                    e = mp._wrap(mp._pitch_in_segment_plane(lo, up, third, yy, static, method, "+z") - ref)
-                    ok = np.isfinite(e)
-                    off = e[ok & quiet].mean() if (ok & quiet).any() else 0.0
-                    err.setdefault((method, fc), []).append((e[ok], e[ok] - off))
-    print(f"seed {seed}: {len(err['triangle', None])} trial-segments; RMSE (deg) raw, aligned, worst aligned")
-    for (method, fc), rows in err.items():
-        raw, al = (np.concatenate([r[k] for r in rows]) for k in (0, 1))
-        worst = max(np.sqrt(np.mean(r[1] ** 2)) for r in rows)
-        axis = "per frame" if fc is None else f"low-pass {fc:g} Hz"
-        print(f"{method:8s} {axis:15s} {np.sqrt(np.mean(raw ** 2)):6.3f} {np.sqrt(np.mean(al ** 2)):6.3f} {worst:6.3f}")
+effects). The script that reproduces the table is in ``docs/qualisys.md``,
+"Choosing the marker pitch's defaults".
 
 Gaps: short gaps (up to ``max_gap_s``) are filled by interpolation of the
 marker coordinates; longer ones stay NaN and are excluded from the metrics.
@@ -553,6 +507,36 @@ def _medio_lateral(candidates: dict, axis_mm, rate_hz: float, max_gap_s: float) 
             y[take], src[take] = bridged[take], src[before[take]]
         take = usable(cand) & (src < 0)
         y[take], src[take] = cand[take], k
+    return _check_lab_direction(y, src, lab)
+
+
+#: The lab's fixed direction is refused in a frame where it is further than this (deg) from the
+#: nearest frame's measured medio-lateral axis: the subject does not face the lab's forward axis.
+MAX_LAB_DEVIATION_DEG = 45.0
+
+
+def _check_lab_direction(y, src, lab: int):
+    """Frames on the lab's direction that disagree with the nearest measured axis: no axis (``src`` -2).
+
+    The lab's direction is the subject's right only while facing the lab's
+    forward axis; a few frames of it inside a trial whose own markers give the
+    axis elsewhere (a hole too long to bridge) put the pitch off by up to 180
+    deg when the subject faces another way. Where the trial has no measured
+    axis at all, the lab's direction stays the last resort (the report says so).
+    """
+    on_lab = src == lab
+    measured = (src >= 0) & (src < lab)
+    if not on_lab.any() or not measured.any():
+        return y, src
+    n = len(src)
+    idx = np.arange(n)
+    before = np.maximum.accumulate(np.where(measured, idx, -1))
+    after = np.minimum.accumulate(np.where(measured, idx, n)[::-1])[::-1]
+    near = np.where(before < 0, after, np.where((after >= n) | (idx - before <= after - idx), before, after))
+    agree = np.einsum("ij,ij->i", y, y[np.clip(near, 0, n - 1)]) >= np.cos(np.radians(MAX_LAB_DEVIATION_DEG))
+    refuse = on_lab & ~agree
+    y, src = y.copy(), src.copy()
+    y[refuse], src[refuse] = np.nan, -2
     return y, src
 
 
@@ -579,6 +563,8 @@ class MarkerPitch:
     #: the frames with a pitch (all four keys; "lab": 1 for plane="lab")
     ml_source: dict = field(default_factory=dict)
     labels: tuple = ()  #: (lower, upper, third or None) as used; third None for a two-marker segment
+    #: frames where the lab's fixed direction was refused (:data:`MAX_LAB_DEVIATION_DEG`): no pitch there
+    lab_refused_frames: int = 0
 
     @property
     def missing_fraction(self) -> float:
@@ -608,6 +594,9 @@ class MarkerPitch:
             text = f"{name}: {kind}, medio-lateral axis from " + (", ".join(parts) or "no source")
         if self.missing_fraction > 0:
             text += f"; no pitch in {_percent(self.missing_fraction)} of frames"
+        if self.lab_refused_frames:
+            text += (f" ({self.lab_refused_frames} of them with no medio-lateral axis: the lab's fixed direction "
+                     f"was more than {MAX_LAB_DEVIATION_DEG:g} deg from the markers' nearest axis)")
         return text
 
 
@@ -715,6 +704,7 @@ def segment_pitch(markers, segment: str, method: str = "triangle", max_gap_s: fl
     t = np.arange(markers.n_frames) / markers.rate_hz
     static = (t >= static_s[0]) & (t < static_s[1])
     counts = dict.fromkeys(ML_SOURCES, 0)
+    lab_refused = 0
     if plane == "lab":
         if method == "line":
             pitch = line_pitch_deg(lo, up, forward_axis, up_axis)
@@ -725,12 +715,14 @@ def segment_pitch(markers, segment: str, method: str = "triangle", max_gap_s: fl
         cands = _ml_candidates(filled, own, segment, marker_set, forward_axis, up_axis)
         y, src = _medio_lateral(cands, lo - up, markers.rate_hz, max_gap_s)
         pitch = _pitch_in_segment_plane(lo, up, third, y, static, method, up_axis)
+        lab_refused = int(np.sum(src == -2))
         ok = np.isfinite(pitch)
         for k, name in enumerate(ML_SOURCES):
             counts[name] = int(np.sum(ok & (src == k)))
     total = sum(counts.values())
     ml = {s: (c / total if total else 0.0) for s, c in counts.items()}
-    return MarkerPitch(segment, t, pitch, method, gaps, plane, ml, (own.lower, own.upper, own.third))
+    return MarkerPitch(segment, t, pitch, method, gaps, plane, ml, (own.lower, own.upper, own.third),
+                       lab_refused)
 
 
 class PlaneComparison(NamedTuple):
