@@ -315,3 +315,19 @@ def test_refusal_before_the_cross_correlation_has_no_evidence():
     with pytest.raises(SynchronisationError) as exc:
         estimate_sync({"left_thigh": gw["left_thigh"]}, fs_gw, {"right_shank": qs["right_shank"]}, fs_q)
     assert exc.value.evidence is None
+
+
+def test_a_moving_segment_whose_markers_are_lost_for_a_moment_is_not_taken_for_standing():
+    # one leg (thigh, shank) keeps moving while the other stops at 12 s and stands. The moving leg's marker
+    # pitch is lost for 1 s after that; the standing leg's markers are there. The motion check compares the
+    # segments that have a marker pitch: before, the GaitWatch's moving leg against the standing leg's
+    # markers was 1 s of "one recording moves while the other stands still", and the trial was refused.
+    moving, stopping = _pitch_fn(1, walk_s=(5.0, np.inf)), _pitch_fn(1, walk_s=(5.0, 12.0))
+
+    def pitch(t, ph):  # _streams gives segment i the phase 1.3 i
+        return (moving if round(ph / 1.3) < 2 else stopping)(t, ph)
+    gw, qs, fs_gw, fs_q = _streams(drift_ppm=0.0, pitch=pitch)
+    for s in SEGS[:2]:
+        qs[s][1800:1900] = np.nan  # capture 18-19 s: GaitWatch 21.2-22.2 s, the other leg standing
+    r = estimate_sync(gw, fs_gw, qs, fs_q)
+    assert abs(r.offset_s - 3.217) < 0.5 / fs_gw

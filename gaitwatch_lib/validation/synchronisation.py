@@ -448,7 +448,9 @@ def estimate_sync(gw_rate_dps: dict, fs_gw_hz: float, qs_pitch_deg: dict, fs_qs_
         Longest part of the overlap (s) where one recording clearly moves
         (pitch SD above twice ``min_motion_deg``) while the other is clearly
         still (below half of it); more is refused (the recordings do not show
-        the same motion at the offset found).
+        the same motion at the offset found). Both are the largest SD over the
+        segments that have a marker pitch at that time: a moving leg whose
+        markers are lost for a moment is not taken for one standing still.
     drift_window_s : float, default 3.0
         Length of the windows whose offsets give the drift and its standard
         error (s; :func:`~gaitwatch_lib.validation.clock_drift.drift_from_windows`).
@@ -523,12 +525,13 @@ def estimate_sync(gw_rate_dps: dict, fs_gw_hz: float, qs_pitch_deg: dict, fs_qs_
     n_q = q_rate[segs[0]].size
     dur_q = t_q[-1]
     # motion: the pitch's SD over motion_window_s (the marker pitch; the integrated gyroscope)
-    sd_q = np.stack([np.where(q_ok[s], _moving_sd(q_ang[s], max(3, int(round(motion_window_s * fs_qs_hz)))),
-                              np.nan) for s in segs])
-    sd_q = np.where(np.isfinite(sd_q).any(axis=0), np.nanmax(np.where(np.isfinite(sd_q), sd_q, -1.0), axis=0),
-                    np.nan)
+    sd_q_seg = np.stack([np.where(q_ok[s], _moving_sd(q_ang[s], max(3, int(round(motion_window_s * fs_qs_hz)))),
+                                  np.nan) for s in segs])
+    sd_q = np.where(np.isfinite(sd_q_seg).any(axis=0),
+                    np.nanmax(np.where(np.isfinite(sd_q_seg), sd_q_seg, -1.0), axis=0), np.nan)
     move_q = sd_q > min_motion_deg
-    sd_g = np.max([_moving_sd(ga[s], max(3, int(round(motion_window_s * fs_gw_hz)))) for s in segs], axis=0)
+    sd_g_seg = np.stack([_moving_sd(ga[s], max(3, int(round(motion_window_s * fs_gw_hz)))) for s in segs])
+    sd_g = np.max(sd_g_seg, axis=0)
     move_g = sd_g > min_motion_deg
     for name, moving in (("marker pitch", move_q), ("integrated GaitWatch rate", move_g)):
         if not moving.any():
@@ -663,16 +666,19 @@ def estimate_sync(gw_rate_dps: dict, fs_gw_hz: float, qs_pitch_deg: dict, fs_qs_
                f"no overlap worth the name: at the offset {off:.3f} s the {dur_q:.1f}-s capture overlaps the "
                f"{t_gw[-1]:.1f}-s GaitWatch recording by {overlap_s:.2f} s, less than min_overlap_s="
                f"{min_overlap_s:g} s")
-    # one recording clearly moving (SD > 2 min_motion_deg) while the other is clearly still (< half)
+    # one recording clearly moving (SD > 2 min_motion_deg) while the other is clearly still (< half), over
+    # the segments that have a marker pitch there (a moving leg whose markers are lost is not "still")
     kq, inq = on_gw(off, drift_ppm)
-    sdq_gw = np.where(inq & np.isfinite(sd_q[kq]), sd_q[kq], np.nan)
+    have = np.isfinite(sd_q_seg[:, kq]) & inq[None, :]
+    sdq_gw = np.where(have.any(axis=0), np.max(np.where(have, sd_q_seg[:, kq], -1.0), axis=0), np.nan)
+    sdg_have = np.where(have.any(axis=0), np.max(np.where(have, sd_g_seg, -1.0), axis=0), np.nan)
     with np.errstate(invalid="ignore"):
-        lone = (((sd_g > 2 * min_motion_deg) & (sdq_gw < 0.5 * min_motion_deg))
-                | ((sdq_gw > 2 * min_motion_deg) & (sd_g < 0.5 * min_motion_deg)))
+        lone = (((sdg_have > 2 * min_motion_deg) & (sdq_gw < 0.5 * min_motion_deg))
+                | ((sdq_gw > 2 * min_motion_deg) & (sdg_have < 0.5 * min_motion_deg)))
     mismatch_s = float(lone.sum() / fs_gw_hz)
     ev["motion_mismatch_s"] = mismatch_s
     if mismatch_s > max_motion_mismatch_s:
-        g_only = float((lone & (sd_g > sdq_gw)).sum() / fs_gw_hz)
+        g_only = float((lone & (sdg_have > sdq_gw)).sum() / fs_gw_hz)
         refuse("motion_mismatch",
                f"the recordings do not show the same motion: at the offset {off:.3f} s, for {mismatch_s:.1f} s "
                f"of the overlap one recording moves while the other stands still ({g_only:.1f} s GaitWatch only, "
