@@ -34,3 +34,30 @@ def test_no_robust_method_is_more_than_2_deg_worse_than_the_kf(lab_results):
 def test_the_offset_is_within_one_sample_on_every_trial(lab_results):
     for r in lab_results["sync"]:
         assert abs(r["offset_error_gw_samples"]) <= 1.0, r
+
+
+def test_the_requirements_of_one_study_and_the_table_over_seeds(lab_results):
+    from gaitwatch_lib.benchmarks.lab import format_report, format_seed_table, requirements
+
+    q = requirements(lab_results)
+    assert q["robust"] and not q["robust_violations"]  # as the test above
+    assert q["marker_segments"] == 20 and 0 <= q["marker_within"] <= 20
+    assert q["vqf_cells"] == 20 and q["vqf"] == (q["vqf_cells_won"] == 20)
+    assert q["drift"] == (not q["drift_unestimated_20s"] and all(abs(e) <= 20 for e in q["drift_errors_ppm"].values()))
+    report = format_report(lab_results)  # the one-study report states the same verdicts
+    for name, line in (("marker", "marker pitch within"), ("drift", "drift within"), ("vqf", "no worse than vqf")):
+        verdict = next(x for x in report.splitlines() if line in x)
+        assert verdict.endswith("holds") == q[name], (name, verdict)
+    table = format_seed_table([(11, q), (12, q)])
+    assert table.splitlines()[1].split()[0] == "11" and "requirement: robustness -> holds" in table
+    if not q["marker"]:
+        assert "requirement: marker pitch -> FAILS on seed(s) 11, 12" in table
+
+
+def test_bench_lab_refuses_bad_seed_arguments(capsys):
+    from gaitwatch_lib.cli.bench import lab as cli
+
+    for argv in (["--seeds", "7,x"], ["--seeds", ","], ["--seeds", "7", "--study", "s.toml"]):
+        with pytest.raises(SystemExit):
+            cli.main(argv)
+        assert "--seeds" in capsys.readouterr().err

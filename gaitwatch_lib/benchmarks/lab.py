@@ -155,6 +155,63 @@ def best_against_vqf(method_rows, candidates=ROBUST_METHODS) -> list[dict]:
     return rows
 
 
+def requirements(res: dict) -> dict:
+    """Whether each of issue 13's requirements holds on one :func:`lab_benchmark` result, with its figures.
+
+    Returns
+    -------
+    dict
+        ``marker_within`` / ``marker_segments`` (trial-segments within
+        :data:`MARKER_RMSE_MAX_DEG`, aligned), ``marker_worst_deg``;
+        ``offset_worst_samples``; ``drift_errors_ppm`` (trial -> error, where
+        estimated) and ``drift_unestimated_20s`` (trials with at least 20 s of
+        motion whose drift was fixed at 0); ``vqf_cells_won`` / ``vqf_cells``
+        (experiment x segment cells where the best frozen method is no worse
+        than vqf); ``robust_violations`` (rows of :func:`robustness_violations`);
+        and per requirement a bool: ``marker``, ``offset``, ``drift``, ``vqf``, ``robust``.
+    """
+    own = np.array([r.get("segment_aligned_rmse_deg", np.nan) for r in res["marker"]], float)
+    worst = float(np.nanmax(own)) if np.isfinite(own).any() else float("nan")
+    off_ok, offsets, drift_err, unest = True, [], {}, []
+    for r in res["sync"]:
+        if not r["validated"] and "offset_error_gw_samples" not in r:
+            off_ok = False
+            continue
+        offsets.append(abs(r["offset_error_gw_samples"]))
+        if r.get("drift_constrained", True):
+            drift_err[r["trial"]] = r["drift_error_ppm"]
+        elif r.get("motion_s", 0.0) >= 20.0:
+            unest.append(r["trial"])
+    off_worst = float(max(offsets)) if offsets else float("nan")
+    cells = best_against_vqf(res["methods"])
+    won = sum(1 for r in cells if r["best_rmse_deg"] <= r["vqf_rmse_deg"])
+    bad = robustness_violations(res["methods"])
+    return {"marker_within": int(np.sum(own <= MARKER_RMSE_MAX_DEG)), "marker_segments": int(own.size),
+            "marker_worst_deg": worst, "marker": bool(worst <= MARKER_RMSE_MAX_DEG),
+            "offset_worst_samples": off_worst, "offset": bool(off_ok and off_worst <= OFFSET_MAX_SAMPLES),
+            "drift_errors_ppm": drift_err, "drift_unestimated_20s": unest,
+            "drift": bool(not unest and all(abs(e) <= DRIFT_MAX_PPM for e in drift_err.values())),
+            "vqf_cells_won": won, "vqf_cells": len(cells), "vqf": won == len(cells),
+            "robust_violations": bad, "robust": not bad}
+
+
+def format_seed_table(rows) -> str:
+    """One line per seed of ``(seed, requirements(res))``: what ``gaitwatch bench lab --seeds`` prints."""
+    L = [f"{'seed':>6s} {'marker <= 1 deg':>16s} {'worst':>6s} {'offset worst':>13s} {'drift err max':>14s} "
+         f"{'>=20 s fixed':>13s} {'cells vs vqf':>13s} {'robustness':>11s}"]
+    for seed, q in rows:
+        errs = [abs(e) for e in q["drift_errors_ppm"].values()]
+        L.append(f"{seed:>6d} {q['marker_within']:>9d} of {q['marker_segments']:<3d} {_fmt(q['marker_worst_deg']):>6s} "
+                 f"{_fmt(q['offset_worst_samples'], '.2f'):>13s} {_fmt(max(errs) if errs else None, '.1f'):>14s} "
+                 f"{len(q['drift_unestimated_20s']):>13d} {q['vqf_cells_won']:>6d} of {q['vqf_cells']:<3d} "
+                 f"{len(q['robust_violations']):>4d} cases")
+    for name, label in (("marker", "marker pitch"), ("offset", "offset"), ("drift", "drift"),
+                        ("vqf", "best frozen method vs vqf"), ("robust", "robustness")):
+        failing = [str(seed) for seed, q in rows if not q[name]]
+        L.append(f"requirement: {label} -> " + (f"FAILS on seed(s) {', '.join(failing)}" if failing else "holds"))
+    return "\n".join(L) + "\n"
+
+
 def _fmt(v, spec=".2f") -> str:
     return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
 
@@ -175,40 +232,32 @@ def format_report(res: dict) -> str:
     L.append(f"aligned RMSE over {own.size} trial-segments: own plane mean {np.nanmean(own):.2f}, worst {worst:.2f}, "
              f"within {MARKER_RMSE_MAX_DEG:g} deg {int(np.sum(own <= MARKER_RMSE_MAX_DEG))}; lab plane mean "
              f"{np.nanmean(lab):.2f}, worst {np.nanmax(lab):.2f}")
+    q = requirements(res)
     L.append(f"requirement: marker pitch within {MARKER_RMSE_MAX_DEG} deg RMSE (aligned) on every segment -> "
-             f"{'holds' if worst <= MARKER_RMSE_MAX_DEG else 'FAILS'}")
+             f"{'holds' if q['marker'] else 'FAILS'}")
     L += ["", "Synchronisation against the true clock",
           f"{'trial':28s} {'offset err (samples)':>21s} {'drift (ppm)':>11s} {'true':>7s} {'error':>7s} "
           f"{'motion s':>8s}  drift"]
-    off_ok, drift_ok = True, True
     for r in res["sync"]:
         if not r["validated"] and "offset_error_gw_samples" not in r:
             L.append(f"{r['trial']:28s} refused: {r.get('reason', '')[:90]}")
-            off_ok = False
             continue
         constrained = r.get("drift_constrained", True)
         L.append(f"{r['trial']:28s} {_fmt(r['offset_error_gw_samples'], '+.2f'):>21s} {_fmt(r['drift_ppm'], '+.1f'):>11s} "
                  f"{_fmt(r['true_drift_ppm'], '+.1f'):>7s} {_fmt(r['drift_error_ppm'], '+.1f') if constrained else '-':>7s} "
                  f"{_fmt(r.get('motion_s'), '.1f'):>8s}  {'estimated' if constrained else 'fixed at 0 (unconstrained)'}")
-        off_ok &= abs(r["offset_error_gw_samples"]) <= OFFSET_MAX_SAMPLES
-        if constrained:
-            drift_ok &= abs(r["drift_error_ppm"]) <= DRIFT_MAX_PPM
-        elif r.get("motion_s", 0.0) >= 20.0:
-            drift_ok = False
     L.append(f"requirement: offset within {OFFSET_MAX_SAMPLES:g} sample on every trial -> "
-             f"{'holds' if off_ok else 'FAILS'}")
+             f"{'holds' if q['offset'] else 'FAILS'}")
     L.append(f"requirement: drift within {DRIFT_MAX_PPM:g} ppm where estimated, every trial with >= 20 s of "
-             f"motion estimated -> {'holds' if drift_ok else 'FAILS'}")
+             f"motion estimated -> {'holds' if q['drift'] else 'FAILS'}")
     L += ["", "Best frozen method against vqf, mean RMSE against Qualisys per experiment and segment (deg)",
           f"{'experiment':14s} {'segment':12s} {'best':>10s} {'RMSE':>6s} {'vqf':>6s} {'kf':>6s}"]
-    vq_ok = True
     for r in best_against_vqf(res["methods"]):
         L.append(f"{r['experiment']:14s} {r['segment']:12s} {r['best']:>10s} {_fmt(r['best_rmse_deg']):>6s} "
                  f"{_fmt(r['vqf_rmse_deg']):>6s} {_fmt(r['kf_rmse_deg']):>6s}")
-        vq_ok &= r["best_rmse_deg"] <= r["vqf_rmse_deg"]
     L.append(f"requirement: the best frozen method no worse than vqf per experiment and segment -> "
-             f"{'holds' if vq_ok else 'FAILS'}")
-    bad = robustness_violations(res["methods"])
+             f"{'holds' if q['vqf'] else 'FAILS'}")
+    bad = q["robust_violations"]
     L += ["", f"Robustness: methods {', '.join(ROBUST_METHODS)} against the plain kf, every trial and segment"]
     import pandas as pd
 
