@@ -91,7 +91,7 @@ def test_frozen_parameters_are_read_from_the_data_file():
                                                       doc["smoother"]["rate_gain_deg_per_dps"])
     assert lp.LEG_INERTIAL.tau_s == doc["inertial"]["tau_s"]
     # mekf: MekfParams' defaults but for the clipped readings' noise (1 g), as pitch_mekf had it in code
-    assert lp.LEG_MEKF == MekfParams(clipped_excess_g=1.0)
+    assert lp.LEG_MEKF == MekfParams(clipped_excess_g=1.0, acc_noise_g_rthz=doc["mekf"]["acc_noise_g_rthz"])
     assert lp.LEGS_FILE_METHODS == ("kf", "gated-kf", "smoother", "inertial", "mekf")
     assert set(lp.LEGS_PARAMS.params) == set(lp.LEGS_FILE_METHODS)
     for name, p in lp.FROZEN_PARAMS.items():

@@ -165,9 +165,10 @@ def test_legs_file_written_from_tuning_results_reads_back_and_the_command_refuse
     tuned = {m: FROZEN_PARAMS[m] for m in TUNABLE}
     text = params_file(tuned, {m: 1.0 for m in TUNABLE}, 1, 2, 10, "gaitwatch tune legs --seed 1 --write")
     path = write_params_file(tmp_path / "legs.toml", text)
-    # the file holds every method the library reads from it (mekf, not searched, carried over)
+    # the file holds every method the library reads from it (each of them tuned by the command)
     back = read_params_file(path, {m: method(m, LEG).params_class for m in LEGS_FILE_METHODS})
-    assert back.params == {**tuned, "mekf": FROZEN_PARAMS["mekf"]} and "seed 1" in back.source["training_data"]
+    assert back.params == tuned and "seed 1" in back.source["training_data"]
+    assert set(LEGS_FILE_METHODS) <= set(TUNABLE)
     assert set(tuned_methods(LEG)) <= set(LEGS_FILE_METHODS)
     with pytest.raises(ValueError, match="missing"):
         params_file({"kf": tuned["kf"]}, {"kf": 1.0}, 1, 2, 10, "x")

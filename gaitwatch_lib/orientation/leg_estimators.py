@@ -487,9 +487,14 @@ def pitch_mekf(gyro_y_dps, acc_xz_g, fs_hz, saturated=None, *, params: MekfParam
 
     The frozen leg parameters (``gaitwatch_lib/params/legs.toml``) are
     :class:`~gaitwatch_lib.orientation.quaternion.mekf.MekfParams`' defaults
-    but for ``clipped_excess_g = 1.0``: the ``saturated`` (clipped) readings
-    enter the velocity with extra noise instead of being dropped. Without a
-    ``saturated`` mask that field changes nothing.
+    but for ``clipped_excess_g = 1.0`` (the ``saturated`` (clipped) readings
+    enter the velocity with extra noise instead of being dropped; without a
+    ``saturated`` mask that field changes nothing) and the accelerometer noise
+    density, tuned on the training study (``gaitwatch tune legs``): about
+    7e-4 g/sqrt(Hz), five times the sensor's own, for the soft-tissue wobble
+    and the missing Y axis of a leg unit. With the sensor's 1.5e-4 the filter
+    trusted the accelerometer so much that it drifted 5-8 deg on thighs in
+    trials with turns (``gaitwatch bench lab --seeds``).
     """
     _checks.instance("params", params, MekfParams)
     w, a, fs_hz = _inputs(gyro_y_dps, acc_xz_g, fs_hz)

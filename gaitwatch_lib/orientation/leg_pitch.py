@@ -39,8 +39,8 @@ library's defaults: they are read at import from
 ``gaitwatch_lib/params/legs.toml`` (:data:`LEGS_FILE_METHODS`), which names
 the data they were chosen on (a simulated TRAINING study of seed 1, never
 the default study or any trial the reports score) and the command that
-tuned them (``gaitwatch tune legs``; ``mekf``'s ``clipped_excess_g`` was
-chosen by comparison on the same study, the file's comment says so);
+tuned them (``gaitwatch tune legs``: ``mekf`` only its accelerometer noise
+density, its ``clipped_excess_g`` chosen by comparison on the same study);
 ``lab-kf`` takes the lab's own values
 (:data:`~gaitwatch_lib.orientation.pitch.lab.LAB_LEG_KF`). The gyro noise of
 the 2-state filters is held at 2 deg/s (only the ratios of the noises act).

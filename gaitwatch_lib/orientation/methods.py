@@ -123,7 +123,10 @@ class Method:
 # gyro integrator in disguise, which only looks good on short trials.
 _LEG_BOUNDS = {"bias_walk_dps_per_s": (1e-4, 1.0), "acc_noise_deg": (0.5, 60.0), "calm_acc_noise_deg": (0.5, 60.0),
                "intense_acc_noise_deg": (0.5, 180.0), "norm_gain_deg_per_g": (0.0, 200.0),
-               "rate_gain_deg_per_dps": (0.0, 1.0), "tau_s": (0.3, 30.0)}
+               "rate_gain_deg_per_dps": (0.0, 1.0), "tau_s": (0.3, 30.0),
+               # the MEKF's accelerometer noise density on a leg unit: the sensor's own (about 1.5e-4 g/rtHz)
+               # up to what its soft-tissue wobble and missing Y axis make of it
+               "acc_noise_g_rthz": (5e-5, 1e-2)}
 # The 2-state filters' results depend only on the ratios of their noises: the gyro noise is held
 # at its physical value and never tuned.
 
@@ -154,7 +157,8 @@ _LEG_METHODS = (
     Method("inertial", LEG, leg.pitch_inertial, InertialParams, ("tau_s",), bounds=_bounds("tau_s"),
            family="integration",
            summary="offline: gyro integration corrected by the accelerometer low-passed in the navigation frame"),
-    Method("mekf", LEG, leg.pitch_mekf, MekfParams, family="quaternion",
+    Method("mekf", LEG, leg.pitch_mekf, MekfParams, ("acc_noise_g_rthz",), bounds=_bounds("acc_noise_g_rthz"),
+           family="quaternion",
            summary="the project's quaternion MEKF (offline) on the unit's axes, the missing ones zero"),
     Method("vqf", LEG, leg.pitch_vqf, family="vqf", summary="vqf offline (peer), same inputs"),
 )
