@@ -100,13 +100,15 @@ def _head_pitch(method, w, a, fs, sat, p):
 
 
 def test_the_prepared_methods_are_the_tunable_ones_and_the_registry_functions():
-    assert set(PREPARED_METHODS) == set(TUNABLE)
-    for name in TUNABLE:
+    # every tunable method but the MEKF (its one tuned field, the accelerometer noise, enters its whole
+    # filter: nothing to keep between parameter sets) has a prepared form
+    assert set(PREPARED_METHODS) == set(TUNABLE) - {"mekf"}
+    for name in PREPARED_METHODS:
         fn = registered(name, LEG).function
         assert PREPARED_METHODS[name].__name__ == fn.__name__ + "_prepared"
 
 
-@pytest.mark.parametrize("method", TUNABLE)
+@pytest.mark.parametrize("method", tuple(PREPARED_METHODS))
 def test_prepared_pitch_is_bit_identical_to_the_plain_and_to_the_code_before(study_vals, method):
     tv = study_vals[0]
     assert any(sv.acc_saturated.any() for sv in tv.segments.values())
@@ -132,7 +134,7 @@ def test_prepared_kf_estimate_and_the_other_methods_are_identical(study_vals):
     b = leg_estimators.kf_estimate_prepared(prep, params=FROZEN_PARAMS["kf"])
     for field in a.__dataclass_fields__:
         assert _same(getattr(a, field), getattr(b, field)), field
-    for method in ("acc", "gyro", "lab-kf"):  # not prepared: run as leg_pitch on the prepared inputs
+    for method in ("acc", "gyro", "lab-kf", "mekf"):  # not prepared: run as leg_pitch on the prepared inputs
         assert _same(leg_pitch_prepared(method, prep), leg_pitch(method, sv.gyro_y_dps, sv.acc_xz_g, tv.fs_hz,
                                                                  saturated=sv.acc_saturated))
 
