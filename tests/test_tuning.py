@@ -235,3 +235,25 @@ def test_robust_score_penalises_only_the_excess_over_the_kf_beyond_the_margin():
     # the second start of the search: the centre of the bounds, in log space
     c = bounds_centre("kf")
     assert c.bias_walk_dps_per_s == pytest.approx(0.01) and c.acc_noise_deg == pytest.approx(np.sqrt(0.5 * 60.0))
+
+
+@pytest.mark.parametrize("name", ["smoother", "mekf", "inertial"])
+def test_spread_starts_cover_the_bounds_once_per_stratum_and_are_deterministic(name):
+    from gaitwatch_lib.orientation.params import flatten
+    from gaitwatch_lib.tuning.legs import SPREAD_STARTS, spread_starts
+
+    m = method(name, LEG)
+    starts = spread_starts(name, SPREAD_STARTS)
+    assert len(starts) == SPREAD_STARTS
+    assert [flatten(p) for p in starts] == [flatten(p) for p in spread_starts(name, SPREAD_STARTS)]
+    frozen = flatten(FROZEN_PARAMS[name])
+    for k in frozen:
+        if k not in m.tuned:  # the held fields keep their frozen values
+            assert all(flatten(p)[k] == frozen[k] for p in starts), k
+    for k in m.tuned:
+        lo, hi = m.bounds[k]
+        v = np.array([flatten(p)[k] for p in starts])
+        assert np.all((v > lo) & (v < hi)), (k, v)
+        log = not (k in m.linear or lo <= 0)
+        u = (np.log(v) - np.log(lo)) / (np.log(hi) - np.log(lo)) if log else (v - lo) / (hi - lo)
+        assert sorted(np.floor(u * SPREAD_STARTS).astype(int)) == list(range(SPREAD_STARTS)), (k, u)

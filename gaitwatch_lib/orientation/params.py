@@ -367,8 +367,8 @@ def read_params_file(path, classes: Mapping[str, type]) -> ParamsFile:
     >>> from gaitwatch_lib.orientation.quaternion.mekf import MekfParams
     >>> f = read_params_file(PARAMS_DIR / "legs.toml", {"inertial": InertialParams, "kf": KalmanParams,
     ...     "gated-kf": GatedKalmanParams, "smoother": SmootherParams, "mekf": MekfParams})
-    >>> print(round(f.params["inertial"].tau_s, 2), f.params["mekf"].clipped_excess_g, f.source["study"])
-    5.72 1.0 legs
+    >>> print(sorted(f.params), f.params["mekf"].clipped_excess_g, f.source["study"])
+    ['gated-kf', 'inertial', 'kf', 'mekf', 'smoother'] 1.0 legs
     """
     path = Path(path)
     if not path.is_file():

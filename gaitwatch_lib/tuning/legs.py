@@ -186,6 +186,33 @@ def bounds_centre(method: str):
     return rebuild(m.params_class, flat)
 
 
+#: Further starts of the search that makes the frozen parameters (``from_bounds_centre``), spread over
+#: the bounds (:func:`spread_starts`): the robust objective has local minima that a simplex started from
+#: the frozen values or the centre does not leave (the smoother's rate gain sat at its bound, 1.9 deg
+#: worse than the KF on a training trial, where a gain of 0.3 scores better with the penalty).
+SPREAD_STARTS = 4
+
+
+def spread_starts(method: str, n: int, seed: int = 0) -> list:
+    """``n`` parameter sets spread over the tuned fields' bounds: a Latin hypercube, seeded (deterministic).
+
+    Each tuned field takes one value from each of ``n`` equal strata of its
+    bounds (in log space for fields searched so, :func:`bounds_centre`), the
+    strata shuffled independently per field; the held fields keep their
+    frozen values.
+    """
+    m = _method(method)
+    rng = np.random.default_rng(seed)
+    cols = {}
+    for k in m.tuned:
+        lo, hi = m.bounds[k]
+        u = (rng.permutation(n) + rng.uniform(0.1, 0.9, n)) / n
+        log = not (k in m.linear or lo <= 0)
+        cols[k] = np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo))) if log else lo + u * (hi - lo)
+    flat = flatten(FROZEN_PARAMS[method])
+    return [rebuild(m.params_class, {**flat, **{k: float(v[i]) for k, v in cols.items()}}) for i in range(n)]
+
+
 def tune(method: str, validations, start=None, max_evaluations: int = 400, kf_params=None,
          from_bounds_centre: bool = False) -> tuple:
     """One parameter set for all ``validations``.
@@ -205,10 +232,11 @@ def tune(method: str, validations, start=None, max_evaluations: int = 400, kf_pa
         these parameters; default: plain :func:`trial_score` (and always for
         ``"kf"`` itself).
     from_bounds_centre : bool, default False
-        Search a second time from the centre of the bounds
-        (:func:`bounds_centre`) and keep the better (the first on a tie): a
+        Search again from the centre of the bounds (:func:`bounds_centre`)
+        and from :data:`SPREAD_STARTS` points spread over them
+        (:func:`spread_starts`), and keep the best (the first on a tie): a
         simplex started in a corner of the bounds stays there when the
-        objective is flat, as the 2-state KF's is. ``gaitwatch tune legs``
+        objective is flat, as the 2-state KF's is, or in a local minimum. ``gaitwatch tune legs``
         does, when it makes the frozen parameters; the leave-one-out and
         per-trial searches of every study run start from those and search once.
 
@@ -229,6 +257,7 @@ def _tune(m, method, vals, start, max_evaluations, kf_params, from_bounds_centre
     starts = [FROZEN_PARAMS[method] if start is None else start]
     if from_bounds_centre:
         starts.append(bounds_centre(method))
+        starts += spread_starts(method, SPREAD_STARTS)
     best = None
     if kf_params is not None and method != "kf":
         kf = {tv.trial_id: _segment_scores(tv, "kf", kf_params, prepared) for tv in vals}
