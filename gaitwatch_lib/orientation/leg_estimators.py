@@ -45,7 +45,7 @@ from gaitwatch_lib.orientation.pitch.kalman import (GatedKalmanParams, KalmanPar
     acc_norm_deviation_g, acc_norm_obs_noise_deg, deviation_obs_noise_deg, gated_kalman_pitch, kalman_pitch,
     smooth_pitch)
 from gaitwatch_lib.orientation.pitch.lab import LabKalmanParams, lab_kalman_pitch
-from gaitwatch_lib.orientation.pitch.turn_crosstalk import MAX_GAIN, crosstalk_gain, heading_deg
+from gaitwatch_lib.orientation.pitch.turn_crosstalk import MAX_GAIN, gain_from_design, heading_deg, turn_design
 from gaitwatch_lib.orientation.quaternion.mekf import MekfParams, mekf_orientation
 
 #: FSD threshold of the legs' intensity detector (dB), the lab's leg setting
@@ -431,14 +431,17 @@ def pitch_inertial_prepared(prepared: PreparedInputs, *, params: InertialParams)
     if p.vertical_rate_dps is None:
         return wrap_deg(out)
     psi = heading_deg(p.vertical_rate_dps, fs_hz)
+    design = turn_design(psi, fs_hz, tau_s)
+    if design is None:
+        return wrap_deg(out)  # no turn to learn from
 
     def step(gain, out):  # the gain the correction still asks for, on the rate less gain * the vertical rate
-        return crosstalk_gain(theta - gain * psi - out, psi, fs_hz, tau_s)
+        return gain_from_design(theta - gain * psi - out, design)
 
     # secant iterations on step(gain) = 0 (step is nearly linear in the gain: one secant lands near the root)
     g0, f0 = 0.0, step(0.0, out)
     if f0 == 0.0:
-        return wrap_deg(out)  # no turn to learn from
+        return wrap_deg(out)
     g1 = float(np.clip(f0, -MAX_GAIN, MAX_GAIN))
     for _ in range(TURN_PASSES):
         out = _inertial_passes(theta - g1 * psi, a, good, sos)

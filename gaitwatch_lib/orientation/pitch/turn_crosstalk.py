@@ -112,6 +112,40 @@ def heading_deg(vertical_rate, fs_hz) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(w[1:])]) / float(fs_hz)
 
 
+def turn_design(heading, fs_hz, tau_s, min_turn_deg: float = MIN_TURN_DEG):
+    """The regressors of :func:`crosstalk_gain` for one heading and low-pass, or None when it does not turn.
+
+    Parameters as :func:`crosstalk_gain`. Returns an (n, 3) array: the heading
+    low-passed (zero-phase Butterworth-2 at ``1 / (2 pi tau_s)`` Hz), an offset
+    and the time (s). Made once per segment and low-pass: the gain is then
+    regressed on it as often as asked (:func:`gain_from_design`).
+    """
+    psi = np.asarray(heading, dtype=float)
+    n = psi.size
+    if n < 10:
+        return None
+    t = np.arange(n) / float(fs_hz)
+    trend = np.column_stack([np.ones(n), t])
+    turn = psi - trend @ np.linalg.lstsq(trend, psi, rcond=None)[0]
+    if not np.ptp(turn) >= min_turn_deg:
+        return None
+    sos = scipy.signal.butter(2, min(1.0 / (2 * np.pi * tau_s), 0.4 * fs_hz), fs=fs_hz, output="sos")
+    lp = scipy.signal.sosfiltfilt(sos, psi) if n > 3 * (2 * len(sos) + 1) else psi
+    return np.column_stack([lp, trend])
+
+
+def gain_from_design(correction_deg, design, max_gain: float = MAX_GAIN) -> float:
+    """:func:`crosstalk_gain` on the regressors of :func:`turn_design` (0 for None)."""
+    if design is None:
+        return 0.0
+    d = np.asarray(correction_deg, dtype=float)
+    if d.shape != design.shape[:1]:
+        return 0.0
+    ok = np.isfinite(d)
+    k = float(np.linalg.lstsq(design[ok], d[ok], rcond=None)[0][0])
+    return float(np.clip(k, -max_gain, max_gain)) if np.isfinite(k) else 0.0
+
+
 def crosstalk_gain(correction_deg, heading, fs_hz, tau_s, min_turn_deg: float = MIN_TURN_DEG,
                    max_gain: float = MAX_GAIN) -> float:
     """The gain :math:`k` of the turns' leak into a leg unit's rate (module docstring), from one pass.
@@ -138,21 +172,9 @@ def crosstalk_gain(correction_deg, heading, fs_hz, tau_s, min_turn_deg: float = 
     -------
     float
         :math:`k` (dimensionless), the least-squares slope of the correction on
-        the low-passed heading, with an offset and a linear trend.
+        the low-passed heading, with an offset and a linear trend
+        (:func:`turn_design`, :func:`gain_from_design`).
     """
-    d = np.asarray(correction_deg, dtype=float)
-    psi = np.asarray(heading, dtype=float)
-    n = psi.size
-    if d.shape != psi.shape or n < 10:
+    if np.shape(correction_deg) != np.shape(heading):
         return 0.0
-    t = np.arange(n) / float(fs_hz)
-    trend = np.column_stack([np.ones(n), t])
-    turn = psi - trend @ np.linalg.lstsq(trend, psi, rcond=None)[0]
-    if not np.ptp(turn) >= min_turn_deg:
-        return 0.0
-    sos = scipy.signal.butter(2, min(1.0 / (2 * np.pi * tau_s), 0.4 * fs_hz), fs=fs_hz, output="sos")
-    lp = scipy.signal.sosfiltfilt(sos, psi) if n > 3 * (2 * len(sos) + 1) else psi
-    ok = np.isfinite(d)
-    X = np.column_stack([lp, trend])[ok]
-    k = float(np.linalg.lstsq(X, d[ok], rcond=None)[0][0])
-    return float(np.clip(k, -max_gain, max_gain)) if np.isfinite(k) else 0.0
+    return gain_from_design(correction_deg, turn_design(heading, fs_hz, tau_s, min_turn_deg), max_gain)
