@@ -81,3 +81,17 @@ def test_bench_study_refuses_sizes_that_are_not_multiples_of_five(capsys):
     assert [study_shape(n) for n in (5, 10, 20, 40, 15)] == [(1, 1), (1, 2), (2, 2), (4, 2), (3, 1)]
     with pytest.raises(ValueError, match="multiple of 5"):
         study_shape(12)
+
+
+@pytest.mark.parametrize("argv", [["study", "run", "my/study.toml"], ["reports", "--study", "my/study.toml"]])
+def test_a_study_path_on_the_command_line_is_relative_to_the_shell_folder(argv, tmp_path, monkeypatch):
+    # the library resolves relative paths against the repository (for notebooks); a user who types
+    # `gaitwatch study run study.toml` in their study's folder means that folder's study.toml
+    from gaitwatch_lib.cli import reports as reports_cli, study as study_cli
+
+    seen = []
+    for mod in (study_cli, reports_cli):
+        monkeypatch.setattr(mod, "run_study", lambda manifest, *a, **k: seen.append(manifest) or 0)
+    monkeypatch.chdir(tmp_path)
+    (study_cli.main(argv[1:]) if argv[0] == "study" else reports_cli.main(argv[1:]))
+    assert seen == [tmp_path / "my" / "study.toml"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from gaitwatch_lib.reports.jobs import run_study
 from gaitwatch_lib.cli._help import plain, end_interrupted as _end
@@ -21,6 +22,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object with every report's status on stdout (strict JSON)")
     args = parser.parse_args(argv)
-    code = run_study(args.study, args.out, args.workers, args.force,
+    # a path typed on the command line is relative to the shell's folder (see gaitwatch study run)
+    study = Path(args.study).expanduser().resolve() if args.study else None
+    code = run_study(study, args.out, args.workers, args.force,
                      only=args.only.split(",") if args.only else None, as_json=args.json, scheduler=args.scheduler)
     return _end(code)

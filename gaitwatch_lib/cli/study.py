@@ -17,6 +17,7 @@ paired, how, and what it could not pair or recognise
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
 
 from gaitwatch_lib.reports.jobs import run_study
@@ -58,6 +59,8 @@ def main(argv) -> int:
     args = parser.parse_args(argv)
     if args.action == "init":
         return _init(args)
-    code = run_study(args.manifest, args.out, args.workers, args.force,
+    # a path typed on the command line is relative to the shell's folder (the library resolves relative
+    # paths against the repository, for notebooks started from elsewhere)
+    code = run_study(Path(args.manifest).expanduser().resolve(), args.out, args.workers, args.force,
                      only=args.only.split(",") if args.only else None, as_json=args.json, scheduler=args.scheduler)
     return _end(code)
